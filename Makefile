@@ -2,21 +2,20 @@
 # Both start with scripts/setup, which installs what is missing and is cheap when nothing is.
 VENV   := $(CURDIR)/.venv/bin
 BUILD  := build/firmware
-BUILD_M3 := build/firmware-m3
 
 .PHONY: setup demo test firmware firmware-size
 
 setup:
 	scripts/setup
 
+# Native: core, unit tests (ctest), the virtual Due. The generator is the venv's nanopb 0.4.7.
 firmware: setup
-	cmake -S firmware -B $(BUILD) -G Ninja -DPython3_EXECUTABLE=$(VENV)/python
+	cmake -S firmware -B $(BUILD) -G Ninja -DRIG_NANOPB_GENERATOR=$(VENV)/nanopb_generator
 	cmake --build $(BUILD) -j2
 
-firmware-size: setup
-	cmake -S firmware -B $(BUILD_M3) -G Ninja -DPython3_EXECUTABLE=$(VENV)/python \
-	  -DCMAKE_TOOLCHAIN_FILE=cmake/cortex-m3.cmake
-	cmake --build $(BUILD_M3) -j2 --target firmware-size
+# Cortex-M3 cross-compile of core + default model; prints flash and RAM (arm-none-eabi-size -A).
+firmware-size: firmware
+	cmake --build $(BUILD) --target firmware-size
 
 demo: setup
 	$(VENV)/host demo

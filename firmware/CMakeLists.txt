@@ -1,0 +1,113 @@
+# Native build of the firmware core (unit tests under ctest, the virtual Due) and, with
+# cmake/arm-none-eabi.cmake as toolchain, a Cortex-M3 image of core + default model whose
+# flash and RAM `arm-none-eabi-size -A` prints. See firmware/sim/README.md and proto/README.md.
+cmake_minimum_required(VERSION 3.20)
+project(rig_firmware C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_C_STANDARD 99)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+
+set(RIG_REPO_DIR ${CMAKE_CURRENT_SOURCE_DIR}/..)
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(NanopbGenerator)
+
+# ---------------------------------------------------------------- sources
+# Every core source, including the model helper's src/model.cpp, and the default model tables.
+file(GLOB RIG_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/lib/rig_core/src/*.cpp)
+file(GLOB RIG_MODEL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/model/*.c
+     ${CMAKE_CURRENT_SOURCE_DIR}/model/*.cpp)
+
+rig_nanopb_generate(RIG_PROTO_SOURCES RIG_PROTO_INCLUDE_DIR
+                    ${RIG_REPO_DIR}/proto/rig.proto ${RIG_REPO_DIR}/proto/rig.options)
+
+set(RIG_WARNINGS -Wall -Wextra -Werror)
+
+# ---------------------------------------------------------------- nanopb runtime
+if(CMAKE_CROSSCOMPILING)
+  # The ARM build compiles the runtime from source: nanopb 0.4.7's pb_common.c, pb_decode.c,
+  # pb_encode.c (same version as Debian's native libnanopb-dev and the pinned generator).
+  set(RIG_NANOPB_RUNTIME_DIR ${RIG_REPO_DIR}/build/nanopb-0.4.7 CACHE PATH
+      "Directory with nanopb 0.4.7 pb.h, pb_common.c, pb_decode.c, pb_encode.c")
+  foreach(file pb.h pb_common.c pb_decode.c pb_encode.c)
+    if(NOT EXISTS ${RIG_NANOPB_RUNTIME_DIR}/${file})
+      message(FATAL_ERROR "nanopb runtime: ${RIG_NANOPB_RUNTIME_DIR}/${file} not found; set "
+                          "RIG_NANOPB_RUNTIME_DIR to nanopb 0.4.7's source directory (scripts/nanopb-runtime "
+                          "puts it in build/nanopb-0.4.7)")
+    endif()
+  endforeach()
+  add_library(rig_nanopb STATIC ${RIG_NANOPB_RUNTIME_DIR}/pb_common.c
+              ${RIG_NANOPB_RUNTIME_DIR}/pb_decode.c ${RIG_NANOPB_RUNTIME_DIR}/pb_encode.c)
+  target_include_directories(rig_nanopb PUBLIC ${RIG_NANOPB_RUNTIME_DIR})
+else()
+  find_package(nanopb 0.4.7 CONFIG REQUIRED)  # Debian libnanopb-dev
+  add_library(rig_nanopb INTERFACE)
+  target_link_libraries(rig_nanopb INTERFACE nanopb::protobuf-nanopb-static)
+endif()
+
+# ---------------------------------------------------------------- core library
+find_path(RIG_EIGEN_INCLUDE_DIR Eigen/Core PATHS /usr/include/eigen3 NO_CMAKE_FIND_ROOT_PATH
+          REQUIRED)
+add_library(rig_core STATIC ${RIG_CORE_SOURCES} ${RIG_MODEL_SOURCES} ${RIG_PROTO_SOURCES})
+target_include_directories(rig_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/lib/rig_core/include
+                           ${CMAKE_CURRENT_SOURCE_DIR}/model ${RIG_PROTO_INCLUDE_DIR})
+target_include_directories(rig_core SYSTEM PUBLIC ${RIG_EIGEN_INCLUDE_DIR})
+target_link_libraries(rig_core PUBLIC rig_nanopb)
+target_compile_options(rig_core PRIVATE $<$<COMPILE_LANGUAGE:CXX>:${RIG_WARNINGS}>)
+# The heap is never used; Eigen must not fall back to it either.
+target_compile_definitions(rig_core PUBLIC EIGEN_NO_MALLOC EIGEN_NO_DEBUG)
+
+if(CMAKE_CROSSCOMPILING)
+  # ------------------------------------------------------------ Cortex-M3 size image
+  add_executable(rig_size_image cmake/size_image/main.cpp)
+  target_link_libraries(rig_size_image PRIVATE rig_core m)
+  target_compile_options(rig_size_image PRIVATE ${RIG_WARNINGS})
+  set_target_properties(rig_size_image PROPERTIES SUFFIX ".elf")
+  add_custom_command(TARGET rig_size_image POST_BUILD
+    COMMAND ${CMAKE_SIZE} -A $<TARGET_FILE:rig_size_image>
+    COMMAND ${CMAKE_COMMAND} -DELF=$<TARGET_FILE:rig_size_image> -DSIZE=${CMAKE_SIZE}
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/PrintFlashRam.cmake
+    VERBATIM)
+  return()
+endif()
+
+# ---------------------------------------------------------------- native: tests, virtual Due
+enable_testing()
+find_package(GTest REQUIRED)
+# The virtual Due's ports, in a library so the unit tests can check them too.
+add_library(rig_sim_ports STATIC sim/pty_link.cpp sim/sim_ports.cpp)
+target_include_directories(rig_sim_ports PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/sim)
+target_link_libraries(rig_sim_ports PUBLIC rig_core)
+target_compile_options(rig_sim_ports PRIVATE ${RIG_WARNINGS})
+
+file(GLOB RIG_TEST_SOURCES CONFIGURE_DEPENDS ${RIG_REPO_DIR}/tests/firmware/test_*.cpp)
+add_executable(rig_core_tests ${RIG_TEST_SOURCES})
+target_include_directories(rig_core_tests PRIVATE ${RIG_REPO_DIR}/tests/firmware)
+target_link_libraries(rig_core_tests PRIVATE rig_core rig_sim_ports GTest::gtest GTest::gtest_main)
+target_compile_options(rig_core_tests PRIVATE ${RIG_WARNINGS})
+include(GoogleTest)
+gtest_discover_tests(rig_core_tests DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 60)
+# The model helper's native additions (the libFuzzer target fuzz_frames, with -DRIG_FUZZ=ON).
+include(${RIG_REPO_DIR}/tests/firmware/model_tests.cmake OPTIONAL)
+
+add_executable(virtual_due sim/main.cpp)
+target_link_libraries(virtual_due PRIVATE rig_sim_ports)
+target_compile_options(virtual_due PRIVATE ${RIG_WARNINGS})
+# build/firmware/sim/virtual_due: where host/rig/virtual_due.py looks first.
+set_target_properties(virtual_due PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/sim)
+
+# The Cortex-M3 flash/RAM report: a separate cross build in <build>/cortex-m3.
+set(RIG_NANOPB_RUNTIME_DIR ${RIG_REPO_DIR}/build/nanopb-0.4.7 CACHE PATH
+    "nanopb 0.4.7 runtime sources for the Cortex-M3 build (firmware-size)")
+add_custom_target(firmware-size
+  COMMAND ${CMAKE_COMMAND} -S ${CMAKE_CURRENT_SOURCE_DIR} -B ${CMAKE_BINARY_DIR}/cortex-m3
+          -G Ninja -DCMAKE_BUILD_TYPE=MinSizeRel
+          -DCMAKE_TOOLCHAIN_FILE=${CMAKE_CURRENT_SOURCE_DIR}/cmake/arm-none-eabi.cmake
+          -DRIG_NANOPB_GENERATOR=${RIG_NANOPB_GENERATOR}
+          -DRIG_NANOPB_RUNTIME_DIR=${RIG_NANOPB_RUNTIME_DIR}
+  COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR}/cortex-m3 -j2
+  USES_TERMINAL VERBATIM)

@@ -1,0 +1,49 @@
+# The nanopb generator, pinned to 0.4.7 so its output matches the runtime (Debian's
+# libnanopb-dev natively, the same version's sources on ARM). If RIG_NANOPB_GENERATOR is not
+# given, a venv with nanopb==0.4.7 is made once in the build tree; it reuses the system
+# protobuf package (--system-site-packages), with which 0.4.7 runs.
+set(RIG_NANOPB_VERSION 0.4.7)
+set(RIG_NANOPB_GENERATOR "" CACHE FILEPATH "nanopb_generator ${RIG_NANOPB_VERSION}")
+
+if(NOT RIG_NANOPB_GENERATOR)
+  set(_venv ${CMAKE_BINARY_DIR}/nanopb-venv)
+  if(NOT EXISTS ${_venv}/bin/nanopb_generator)
+    find_package(Python3 REQUIRED COMPONENTS Interpreter)
+    message(STATUS "Installing nanopb==${RIG_NANOPB_VERSION} into ${_venv}")
+    execute_process(COMMAND ${Python3_EXECUTABLE} -m venv --system-site-packages ${_venv}
+                    RESULT_VARIABLE _rc)
+    if(_rc EQUAL 0)
+      execute_process(COMMAND ${_venv}/bin/pip install --quiet --no-deps
+                              nanopb==${RIG_NANOPB_VERSION} RESULT_VARIABLE _rc)
+    endif()
+    if(NOT _rc EQUAL 0)
+      message(FATAL_ERROR "could not install nanopb==${RIG_NANOPB_VERSION} into ${_venv}; "
+                          "pass -DRIG_NANOPB_GENERATOR=/path/to/nanopb_generator (0.4.7)")
+    endif()
+  endif()
+  set(RIG_NANOPB_GENERATOR ${_venv}/bin/nanopb_generator CACHE FILEPATH
+      "nanopb_generator ${RIG_NANOPB_VERSION}" FORCE)
+endif()
+
+execute_process(COMMAND ${RIG_NANOPB_GENERATOR} --version OUTPUT_VARIABLE _version
+                OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE _rc)
+if(NOT _rc EQUAL 0 OR NOT _version STREQUAL "nanopb-${RIG_NANOPB_VERSION}")
+  message(FATAL_ERROR "${RIG_NANOPB_GENERATOR} reports '${_version}', need "
+                      "nanopb-${RIG_NANOPB_VERSION} to match the runtime")
+endif()
+
+# rig_nanopb_generate(<sources var> <include dir var> <proto> <options>)
+function(rig_nanopb_generate sources_var include_var proto options)
+  get_filename_component(_name ${proto} NAME_WE)
+  get_filename_component(_dir ${proto} DIRECTORY)
+  set(_out ${CMAKE_BINARY_DIR}/proto)
+  add_custom_command(
+    OUTPUT ${_out}/${_name}.pb.c ${_out}/${_name}.pb.h
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${_out}
+    COMMAND ${RIG_NANOPB_GENERATOR} -q -I ${_dir} -D ${_out} -f ${options} ${proto}
+    DEPENDS ${proto} ${options}
+    COMMENT "nanopb: generating ${_name}.pb.c/.pb.h"
+    VERBATIM)
+  set(${sources_var} ${_out}/${_name}.pb.c PARENT_SCOPE)
+  set(${include_var} ${_out} PARENT_SCOPE)
+endfunction()

@@ -1,0 +1,99 @@
+// The board's main-loop object: the same on the Due and the virtual Due. begin() zeroes the
+// outputs before anything else; poll() is one non-blocking pass: read the link, dispatch
+// complete frames, supervise the link, step playback, flush replies, kick the watchdog.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "rig.pb.h"
+#include "rig/config.hpp"
+#include "rig/framing.hpp"
+#include "rig/hal.hpp"
+#include "rig/model.hpp"
+#include "rig/playback.hpp"
+#include "rig/ring_buffer.hpp"
+#include "rig/safety.hpp"
+#include "rig/tlc5628.hpp"
+#include "rig/trajectory.hpp"
+
+namespace rig {
+
+struct BoardConfig {
+  const char* board_id = "due";  // Info.board_id, at most 15 characters
+  DacConfig dac;                 // channel count, channel -> DAC output map, range bit
+};
+
+class Board {
+ public:
+  Board(const Ports& ports, const Model& model, const BoardConfig& config);
+
+  void begin();
+  void poll();
+  // What a Vent request does (stop playback, all channels to 0), for a target shutting down.
+  void vent() { on_vent(); }
+
+  // Read-only views for the targets and tests.
+  const uint8_t* outputs() const { return safety_.outputs(); }
+  const SafetySupervisor& safety() const { return safety_; }
+  const Player& player() const { return player_; }
+  const Trajectory& trajectory() const { return trajectory_; }
+  size_t dropped_tx_frames() const { return dropped_tx_frames_; }
+
+ private:
+  void read_link();
+  void handle_frame(FrameStatus status, uint32_t now);
+  void dispatch(uint32_t now);
+  void respond(rig_ErrorCode error);
+
+  rig_ErrorCode on_set_digits(const rig_SetDigits& request);
+  rig_ErrorCode on_set_target(const rig_SetTarget& request);
+  rig_ErrorCode on_set_limits(const rig_SetLimits& request);
+  rig_ErrorCode on_load_trajectory(const rig_LoadTrajectory& request);
+  rig_ErrorCode on_play(uint32_t now);
+  void on_vent();
+
+  bool model_usable() const;
+  void command_point(uint32_t now);
+  void finish_playback(PlaybackState state);
+  void save_boot_trajectory(bool start_at_boot);
+  void start_boot_trajectory(uint32_t now);
+
+  void fill_info(rig_Info* info) const;
+  void fill_status(rig_Status* status, uint32_t now) const;
+  void fill_digits(rig_DigitsApplied* digits, bool clamped) const;
+  void send_telemetry(rig_Telemetry& telemetry, uint32_t now);
+  void send_frame_error(rig_ErrorCode error, uint32_t seq);
+  void send(const rig_BoardMessage& message);
+  bool queue_frame(const rig_BoardMessage& message, bool deferred);
+  void flush_tx();
+
+  Ports ports_;
+  const Model& model_;
+  BoardConfig config_;
+  Tlc5628 dac_;
+  SafetySupervisor safety_;
+  Trajectory trajectory_;
+  PlaySettings play_settings_;
+  Player player_;
+  bool watchdog_reset_ = false;
+  bool store_has_blob_ = false;
+
+  RingBuffer<kRxRingSize> rx_;
+  RingBuffer<kTxRingSize> tx_;
+  // Telemetry caused by a request is held here while the request is dispatched, so the
+  // response always goes out first.
+  RingBuffer<kDeferredTelemetrySize> deferred_;
+  bool dispatching_ = false;
+  FrameAssembler assembler_;
+  size_t dropped_tx_frames_ = 0;
+
+  // Message structs live here, not on the stack: they are the largest objects in a pass.
+  rig_Request request_ = rig_Request_init_zero;
+  rig_BoardMessage message_ = rig_BoardMessage_init_zero;
+  uint8_t payload_[kMaxPayload] = {};
+  uint8_t wire_[kMaxFrameOnWire] = {};
+  uint8_t blob_[kMaxStoredTrajectory] = {};
+};
+
+}  // namespace rig

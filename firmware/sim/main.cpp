@@ -1,0 +1,148 @@
+// The virtual Due: the real rig::Board main loop behind a pseudo-terminal, with the DAC latches
+// published over UDP. Usage and semantics: firmware/sim/README.md.
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <thread>
+
+#include "pty_link.hpp"
+#include "rig/board.hpp"
+#include "rig/model.hpp"
+#include "sim_ports.hpp"
+
+namespace {
+
+volatile std::sig_atomic_t stop_requested = 0;
+void on_signal(int) { stop_requested = 1; }
+
+struct Options {
+  int dac_udp_port = 0;
+  double time_scale = 1.0;
+  std::string store_path;
+  std::string board_id = "virtual-due";
+  double max_runtime_s = 0.0;  // 0: run until a signal
+  bool watchdog_reset = false;
+};
+
+const char kUsage[] =
+    "usage: virtual_due [--dac-udp PORT] [--time-scale K] [--store PATH] [--board-id ID]\n"
+    "                   [--max-runtime-s S] [--watchdog-reset]\n"
+    "Runs the rig firmware core on a pseudo-terminal; prints 'pty <path>' once it is ready.\n"
+    "  --dac-udp PORT     send 'latch <board_ms> <c0>..<c7>' to 127.0.0.1:PORT on every LDAC\n"
+    "  --time-scale K     board clock runs K times real time (default 1)\n"
+    "  --store PATH       file holding the stored standalone trajectory (default: none)\n"
+    "  --board-id ID      Info.board_id, at most 15 characters (default virtual-due)\n"
+    "  --max-runtime-s S  vent and exit 0 after S real seconds (default: never)\n"
+    "  --watchdog-reset   boot as after a watchdog reset (latched FAULT_WATCHDOG)\n";
+
+bool parse_number(const char* text, double* value) {
+  char* end = nullptr;
+  *value = std::strtod(text, &end);
+  return end != text && *end == '\0';
+}
+
+// Returns 0 on success, else the exit code (after printing why).
+int parse(int argc, char** argv, Options* options) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string flag = argv[i];
+    if (flag == "--help" || flag == "-h") {
+      std::fputs(kUsage, stdout);
+      return -1;
+    }
+    if (flag == "--watchdog-reset") {
+      options->watchdog_reset = true;
+      continue;
+    }
+    const bool known = flag == "--dac-udp" || flag == "--time-scale" || flag == "--store" ||
+                       flag == "--board-id" || flag == "--max-runtime-s";
+    if (!known) {
+      std::fprintf(stderr, "virtual_due: unknown option '%s'\n%s", flag.c_str(), kUsage);
+      return 2;
+    }
+    if (i + 1 >= argc) {
+      std::fprintf(stderr, "virtual_due: %s needs a value\n%s", flag.c_str(), kUsage);
+      return 2;
+    }
+    const char* value = argv[++i];
+    double number = 0;
+    if (flag == "--dac-udp") {
+      if (!parse_number(value, &number) || number < 1 || number > 65535 ||
+          number != static_cast<int>(number)) {
+        std::fprintf(stderr, "virtual_due: --dac-udp: '%s' is not a UDP port 1..65535\n", value);
+        return 2;
+      }
+      options->dac_udp_port = static_cast<int>(number);
+    } else if (flag == "--time-scale") {
+      if (!parse_number(value, &number) || !(number > 0) || number > 1e6) {
+        std::fprintf(stderr, "virtual_due: --time-scale: '%s' is not a number in (0, 1e6]\n",
+                     value);
+        return 2;
+      }
+      options->time_scale = number;
+    } else if (flag == "--store") {
+      options->store_path = value;
+    } else if (flag == "--board-id") {
+      if (std::strlen(value) == 0 || std::strlen(value) > 15) {
+        std::fprintf(stderr, "virtual_due: --board-id: '%s' must have 1..15 characters\n", value);
+        return 2;
+      }
+      options->board_id = value;
+    } else if (flag == "--max-runtime-s") {
+      if (!parse_number(value, &number) || !(number > 0)) {
+        std::fprintf(stderr, "virtual_due: --max-runtime-s: '%s' is not a positive number\n",
+                     value);
+        return 2;
+      }
+      options->max_runtime_s = number;
+    }
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options options;
+  const int parsed = parse(argc, argv, &options);
+  if (parsed != 0) return parsed < 0 ? 0 : parsed;
+
+  std::signal(SIGTERM, on_signal);
+  std::signal(SIGINT, on_signal);
+
+  sim::PtyLink link;
+  std::string error;
+  if (!link.open(&error)) {
+    std::fprintf(stderr, "virtual_due: %s\n", error.c_str());
+    return 1;
+  }
+  sim::ScaledClock clock(options.time_scale);
+  sim::UdpDacTap dac(clock, options.dac_udp_port);
+  sim::SimWatchdog watchdog(options.watchdog_reset);
+  sim::FileBlobStore store(options.store_path);
+  const rig::Ports ports{clock, link, dac, watchdog, store};
+
+  rig::BoardConfig config;
+  config.board_id = options.board_id.c_str();
+  static rig::Board board(ports, rig::default_model(), config);  // static: like the Due, not on the stack
+  board.begin();
+
+  std::printf("pty %s\n", link.slave_path().c_str());
+  std::fflush(stdout);
+
+  const auto started = std::chrono::steady_clock::now();
+  while (!stop_requested) {
+    board.poll();
+    if (options.max_runtime_s > 0) {
+      const std::chrono::duration<double> ran = std::chrono::steady_clock::now() - started;
+      if (ran.count() >= options.max_runtime_s) break;
+    }
+    // The Due's loop() spins; here a short sleep keeps the host machine idle. 200 us keeps
+    // reply latency well under a millisecond of real time.
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+  }
+  board.vent();
+  board.poll();  // flush the vent's telemetry
+  return 0;
+}

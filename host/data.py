@@ -1,0 +1,240 @@
+"""Data set CSV files: actuator inputs and the measured shape vector (thesis eq. 2.18-2.19).
+
+Layout: a header line, then one row per sample. Input columns are ``u0..u{N-1}`` (valve digits or
+any actuator unit), output columns are the tip coordinates in mm, ``x,y,z`` for one tracked point
+or ``x0,y0,z0,...,x{P-1},y{P-1},z{P-1}`` for P points. Any other column (time, sample id,
+pressure...) is kept as an extra column and written back on save. Lines starting with ``#`` before
+the header are comments (e.g. the tracker frame) and are kept too.
+
+Every problem raises `DataError` naming the file and the 1-based line of the CSV.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+MAX_INPUTS = 9
+MAX_POINTS = 20
+_INPUT_NAME = re.compile(r"u(\d+)\Z")
+_OUTPUT_NAME = re.compile(r"([xyz])(\d*)\Z")
+
+
+class DataError(ValueError):
+    """A data set file that cannot be used; the message names the file and the line."""
+
+    def __init__(self, source, line: int | None, message: str):
+        self.source = str(source)
+        self.line = line
+        where = f"{self.source}, line {line}" if line is not None else self.source
+        super().__init__(f"{where}: {message}")
+
+
+@dataclass
+class Dataset:
+    inputs: np.ndarray
+    outputs: np.ndarray
+    input_names: list[str]
+    output_names: list[str]
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+    integer_inputs: bool = False
+    source: str | None = None
+    comments: list[str] = field(default_factory=list)
+    column_order: list[str] | None = None
+
+    @property
+    def n_inputs(self) -> int:
+        return self.inputs.shape[1]
+
+    @property
+    def n_points(self) -> int:
+        return self.outputs.shape[1] // 3
+
+    def __len__(self) -> int:
+        return self.inputs.shape[0]
+
+
+def input_names(n_inputs: int) -> list[str]:
+    return [f"u{i}" for i in range(n_inputs)]
+
+
+def output_names(n_points: int) -> list[str]:
+    if n_points == 1:
+        return ["x", "y", "z"]
+    return [f"{axis}{p}" for p in range(n_points) for axis in "xyz"]
+
+
+def _check_header(header: list[str], source: str, line: int):
+    names = [name.strip() for name in header]
+    seen = set()
+    for name in names:
+        if name == "":
+            raise DataError(source, line, "empty column name in header")
+        if name in seen:
+            raise DataError(source, line, f"duplicate column name {name!r} in header")
+        seen.add(name)
+
+    input_indices = sorted(int(m.group(1)) for m in map(_INPUT_NAME.match, names) if m)
+    if not input_indices:
+        raise DataError(source, line, "no actuator input columns (expected u0, u1, ...)")
+    n_inputs = len(input_indices)
+    if input_indices != list(range(n_inputs)):
+        raise DataError(source, line, f"input columns must be u0..u{n_inputs - 1} without gaps, "
+                        f"found {', '.join(f'u{i}' for i in input_indices)}")
+    if n_inputs > MAX_INPUTS:
+        raise DataError(source, line, f"{n_inputs} input columns; at most {MAX_INPUTS} supported")
+
+    output_matches = [m for m in map(_OUTPUT_NAME.match, names) if m]
+    plain = [m for m in output_matches if m.group(2) == ""]
+    numbered = [m for m in output_matches if m.group(2) != ""]
+    if plain and numbered:
+        raise DataError(source, line, "mixes x,y,z with numbered point columns x0,y0,z0,...")
+    if not output_matches:
+        raise DataError(source, line, "no tip coordinate columns (expected x,y,z or x0,y0,z0,...)")
+    if plain:
+        n_points = 1
+        expected = output_names(1)
+    else:
+        n_points = 1 + max(int(m.group(2)) for m in numbered)
+        if n_points > MAX_POINTS:
+            raise DataError(source, line, f"{n_points} tracked points; at most {MAX_POINTS} supported")
+        expected = [f"{axis}{p}" for p in range(n_points) for axis in "xyz"]
+    missing = [name for name in expected if name not in seen]
+    if missing:
+        raise DataError(source, line, f"missing tip coordinate column(s): {', '.join(missing)}")
+    return names, input_names(n_inputs), expected
+
+
+def _parse_float_column(column: np.ndarray, name: str, line_numbers: np.ndarray, source: str,
+                        finite: bool) -> np.ndarray:
+    try:
+        values = column.astype(float)
+    except ValueError:
+        for row, cell in enumerate(column):
+            try:
+                float(cell)
+            except ValueError:
+                raise DataError(source, int(line_numbers[row]),
+                                f"column {name!r}: {str(cell)!r} is not a number") from None
+        raise
+    if finite:
+        bad = ~np.isfinite(values)
+        if bad.any():
+            row = int(np.argmax(bad))
+            raise DataError(source, int(line_numbers[row]),
+                            f"column {name!r}: {str(column[row])!r} is not a finite number")
+    return values
+
+
+def parse_dataset(text: str, source: str = "<string>", min_rows: int = 1) -> Dataset:
+    """Parse CSV text (see module docstring); `source` names the file in error messages."""
+    lines = text.splitlines()
+    comments = []
+    first = 0
+    while first < len(lines) and (lines[first].startswith("#") or not lines[first].strip()):
+        if lines[first].startswith("#"):
+            comments.append(lines[first][1:].strip())
+        first += 1
+    if first == len(lines):
+        raise DataError(source, 1, "empty file: no header line")
+    header_line = first + 1
+    reader = csv.reader(io.StringIO("\n".join(lines[first:])))
+    header = next(reader)
+    names, in_names, out_names = _check_header(header, source, header_line)
+
+    rows, line_numbers = [], []
+    for row in reader:
+        line = first + reader.line_num
+        if not row or all(not cell.strip() for cell in row):
+            continue
+        if len(row) != len(names):
+            raise DataError(source, line, f"row has {len(row)} fields, header has {len(names)}")
+        rows.append(row)
+        line_numbers.append(line)
+    if len(rows) < min_rows:
+        last_line = line_numbers[-1] if line_numbers else header_line
+        raise DataError(source, last_line,
+                        f"only {len(rows)} data row(s), at least {min_rows} needed")
+    if not rows:
+        cells = np.empty((0, len(names)), dtype=str)
+    else:
+        cells = np.char.strip(np.array(rows, dtype=str))
+    line_numbers = np.array(line_numbers, dtype=np.int64)
+    column = {name: cells[:, i] for i, name in enumerate(names)}
+
+    def numeric(selected):
+        if not selected:
+            return np.empty((len(rows), 0))
+        return np.column_stack([_parse_float_column(column[n], n, line_numbers, source, True)
+                                for n in selected])
+
+    inputs = numeric(in_names).reshape(len(rows), len(in_names))
+    outputs = numeric(out_names).reshape(len(rows), len(out_names))
+    extra = {}
+    for name in names:
+        if name in in_names or name in out_names:
+            continue
+        try:
+            extra[name] = column[name].astype(float)
+        except ValueError:
+            extra[name] = column[name]
+    integer_inputs = bool(len(rows)) and bool(np.all(inputs == np.round(inputs)))
+    return Dataset(inputs=inputs, outputs=outputs, input_names=in_names, output_names=out_names,
+                   extra=extra, integer_inputs=integer_inputs, source=source, comments=comments,
+                   column_order=names)
+
+
+def load_dataset(path, min_rows: int = 1) -> Dataset:
+    """Read and validate a data set file; raises DataError naming the file and line."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise DataError(path, None, "file not found") from None
+    except UnicodeDecodeError as error:
+        raise DataError(path, None, f"not a UTF-8 text file ({error.reason})") from None
+    except OSError as error:
+        raise DataError(path, None, f"cannot read file ({error.strerror})") from None
+    return parse_dataset(text, source=str(path), min_rows=min_rows)
+
+
+def _format_numbers(values: np.ndarray) -> list[str]:
+    """Shortest text that reads back to the identical float; integral values without '.0'."""
+    out = []
+    for value in values.tolist():
+        if value == int(value) and abs(value) < 1e15:
+            out.append(str(int(value)))
+        else:
+            out.append(repr(value))
+    return out
+
+
+def save_dataset(dataset: Dataset, path) -> None:
+    """Write a data set so that load_dataset reads back identical values and extra columns."""
+    n = dataset.inputs.shape[0]
+    columns: dict[str, list[str]] = {}
+    for i, name in enumerate(dataset.input_names):
+        columns[name] = _format_numbers(dataset.inputs[:, i])
+    for i, name in enumerate(dataset.output_names):
+        columns[name] = _format_numbers(dataset.outputs[:, i])
+    for name, values in dataset.extra.items():
+        values = np.asarray(values)
+        if len(values) != n:
+            raise ValueError(f"extra column {name!r} has {len(values)} values, data set has {n} rows")
+        columns[name] = (_format_numbers(values.astype(float)) if values.dtype.kind in "fiub"
+                         else [str(v) for v in values])
+    order = dataset.column_order
+    if order is None or sorted(order) != sorted(columns):
+        order = list(columns)
+    buffer = io.StringIO()
+    for comment in dataset.comments:
+        buffer.write(f"# {comment}\n")
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(order)
+    writer.writerows(zip(*(columns[name] for name in order)))
+    Path(path).write_text(buffer.getvalue(), encoding="utf-8")

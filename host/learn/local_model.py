@@ -1,0 +1,74 @@
+"""One cluster's models: forward polynomial, inverse polynomial and order-1 pseudoinverse.
+
+* forward (eq. 2.20, 2.30-2.31): s = clamp(W_f^T b_d(x), output bounds of the cluster)
+* inverse polynomial: order ik_order, fit on the same samples; eq. 2.36 is minimised over it within
+  the cluster's input box (see `host.learn.inverse`)
+* pseudoinverse (eq. 2.37): alpha = clamp(A (s - w), input bounds), with the order-1 model
+  s = w + W_1 alpha fit in raw units so that A (N x 3P) and w (3P) are in digits and mm and the
+  board evaluates them without any scaling. It starts the higher-order inverse and is what the
+  firmware runs.
+
+x denotes inputs scaled to [-1, 1] by the estimator's global `InputScaling`; alpha raw inputs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .basis import InputScaling, MonomialBasis, fit_weights
+from .inverse import solve_batched, solve_slsqp
+
+
+@dataclass
+class LocalModel:
+    input_min: np.ndarray  # (N,) raw input bounds of the cluster's training samples
+    input_max: np.ndarray
+    output_min: np.ndarray  # (3P,) shape vector bounds, mm
+    output_max: np.ndarray
+    forward_weights: np.ndarray  # (n_terms(N, order), 3P), on scaled inputs
+    inverse_weights: np.ndarray  # (n_terms(N, ik_order), 3P), on scaled inputs
+    pinv_matrix: np.ndarray  # A, (N, 3P), digits per mm
+    pinv_offset: np.ndarray  # w, (3P,), mm
+    n_samples: int
+
+    def forward(self, basis: MonomialBasis, x: np.ndarray) -> np.ndarray:
+        return np.clip(basis(x) @ self.forward_weights, self.output_min, self.output_max)
+
+    def pseudoinverse(self, shapes: np.ndarray) -> np.ndarray:
+        """Clamped order-1 inverse in raw units, exactly as the firmware evaluates it."""
+        return np.clip((shapes - self.pinv_offset) @ self.pinv_matrix.T, self.input_min, self.input_max)
+
+    def inverse(self, basis: MonomialBasis, scaling: InputScaling, shapes: np.ndarray,
+                solver: str = "batched") -> np.ndarray:
+        """Raw inputs minimising eq. 2.36 for each target row, within the cluster's input box."""
+        start = self.pseudoinverse(shapes)
+        if basis.order == 1 or len(shapes) == 0:
+            return start
+        solve = solve_batched if solver == "batched" else solve_slsqp
+        lower, upper = scaling.scale(self.input_min), scaling.scale(self.input_max)
+        x = solve(basis, self.inverse_weights, shapes, scaling.scale(start), lower, upper)
+        return np.clip(scaling.unscale(x), self.input_min, self.input_max)
+
+
+def fit_local_model(inputs: np.ndarray, outputs: np.ndarray, scaling: InputScaling,
+                    forward_basis: MonomialBasis, inverse_basis: MonomialBasis) -> LocalModel:
+    """Least-squares fit of the three models of one cluster on its samples."""
+    x = scaling.scale(inputs)
+    forward_weights = fit_weights(forward_basis(x), outputs)
+    if inverse_basis.order == forward_basis.order:
+        inverse_weights = forward_weights
+    else:
+        inverse_weights = fit_weights(inverse_basis(x), outputs)
+    linear = fit_weights(np.column_stack([np.ones(len(x)), x]), outputs)  # (1 + N, 3P)
+    slope_scaled = linear[1:].T  # (3P, N) mm per scaled unit
+    slope = slope_scaled * scaling.gain  # mm per digit
+    offset = linear[0] + slope_scaled @ scaling.offset
+    return LocalModel(
+        input_min=inputs.min(axis=0), input_max=inputs.max(axis=0),
+        output_min=outputs.min(axis=0), output_max=outputs.max(axis=0),
+        forward_weights=forward_weights, inverse_weights=inverse_weights,
+        pinv_matrix=np.ascontiguousarray(np.linalg.pinv(slope)),
+        pinv_offset=np.ascontiguousarray(offset), n_samples=int(len(inputs)),
+    )

@@ -1,0 +1,122 @@
+// The virtual Due's ports: the DAC datagram format the simulated robot parses, the file
+// BlobStore, and bytes through the pseudo-terminal in both directions.
+#include <gtest/gtest.h>
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstring>
+#include <string>
+
+#include "board_fakes.hpp"
+#include "pty_link.hpp"
+#include "rig/tlc5628.hpp"
+#include "sim_ports.hpp"
+
+namespace {
+
+class UdpListener {
+ public:
+  UdpListener() {
+    fd_ = ::socket(AF_INET, SOCK_DGRAM, 0);
+    sockaddr_in at{};
+    at.sin_family = AF_INET;
+    at.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    ::bind(fd_, reinterpret_cast<sockaddr*>(&at), sizeof at);
+    socklen_t length = sizeof at;
+    ::getsockname(fd_, reinterpret_cast<sockaddr*>(&at), &length);
+    port_ = ntohs(at.sin_port);
+  }
+  ~UdpListener() { ::close(fd_); }
+  int port() const { return port_; }
+  std::string receive() {
+    pollfd p{fd_, POLLIN, 0};
+    if (::poll(&p, 1, 1000) != 1) return "";
+    char buffer[256];
+    const ssize_t n = ::recv(fd_, buffer, sizeof buffer, 0);
+    return n > 0 ? std::string(buffer, static_cast<size_t>(n)) : "";
+  }
+
+ private:
+  int fd_ = -1;
+  int port_ = 0;
+};
+
+TEST(UdpDacTap, PublishesEveryLatchAfterTheChannelMap) {
+  UdpListener listener;
+  rig_test::FakeClock clock;
+  clock.now = 1234;
+  sim::UdpDacTap tap(clock, listener.port());
+  rig::DacConfig config;
+  config.dac_output[0] = 7;  // regulator 0 on DACH
+  rig::Tlc5628 dac(tap, config);
+  const uint8_t codes[3] = {10, 200, 3};
+  dac.write_channels(codes);
+  EXPECT_EQ(listener.receive(), "latch 1234 0 200 3 0 0 0 0 10\n");
+  // Words shifted without LDAC change nothing visible.
+  tap.shift_word(rig::tlc5628_word(1, rig::DacRange::kTimesOne, 99));
+  EXPECT_EQ(tap.outputs()[1], 200);
+  tap.pulse_ldac();
+  EXPECT_EQ(listener.receive(), "latch 1234 0 99 3 0 0 0 0 10\n");
+}
+
+TEST(FileBlobStore, SavesLoadsAndRefusesTooSmallBuffers) {
+  char path[] = "/tmp/rig_blob_XXXXXX";
+  const int fd = ::mkstemp(path);
+  ASSERT_GE(fd, 0);
+  ::close(fd);
+  sim::FileBlobStore store(path);
+  const uint8_t blob[5] = {1, 2, 3, 4, 5};
+  ASSERT_TRUE(store.save(blob, sizeof blob));
+  uint8_t out[8] = {};
+  EXPECT_EQ(store.load(out, sizeof out), 5u);
+  EXPECT_EQ(out[4], 5);
+  EXPECT_EQ(store.load(out, 4), 0u);
+  ASSERT_TRUE(store.save(blob, 0));
+  EXPECT_EQ(store.load(out, sizeof out), 0u);
+  std::remove(path);
+
+  sim::FileBlobStore none("");
+  EXPECT_FALSE(none.save(blob, sizeof blob));
+  EXPECT_EQ(none.load(out, sizeof out), 0u);
+}
+
+TEST(PtyLink, CarriesBytesBothWaysUnaltered) {
+  sim::PtyLink link;
+  std::string error;
+  ASSERT_TRUE(link.open(&error)) << error;
+  const int host = ::open(link.slave_path().c_str(), O_RDWR | O_NOCTTY);
+  ASSERT_GE(host, 0);
+  termios mode{};
+  ::tcgetattr(host, &mode);
+  ::cfmakeraw(&mode);
+  ::tcsetattr(host, TCSANOW, &mode);
+
+  const uint8_t to_board[] = {0x00, 0x0A, 0x0D, 0x03, 0x11, 0xFF};
+  ASSERT_EQ(::write(host, to_board, sizeof to_board), static_cast<ssize_t>(sizeof to_board));
+  uint8_t got[16];
+  size_t n = 0;
+  for (int i = 0; i < 200 && n < sizeof to_board; ++i) {
+    n += link.read(got + n, sizeof got - n);
+    if (n < sizeof to_board) ::usleep(1000);
+  }
+  ASSERT_EQ(n, sizeof to_board);
+  EXPECT_EQ(0, std::memcmp(got, to_board, n));
+
+  const uint8_t to_host[] = {0x0A, 0x00, 0x04, 0x0D};
+  EXPECT_EQ(link.write(to_host, sizeof to_host), sizeof to_host);
+  pollfd p{host, POLLIN, 0};
+  ASSERT_EQ(::poll(&p, 1, 1000), 1);
+  EXPECT_EQ(::read(host, got, sizeof got), static_cast<ssize_t>(sizeof to_host));
+  EXPECT_EQ(0, std::memcmp(got, to_host, sizeof to_host));
+  EXPECT_EQ(link.read(got, sizeof got), 0u);  // non-blocking when nothing is there
+  ::close(host);
+}
+
+}  // namespace
