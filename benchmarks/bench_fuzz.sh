@@ -21,16 +21,10 @@ if ! ls /usr/lib/llvm-*/lib/clang/*/lib/linux/libclang_rt.fuzzer-x86_64.a >/dev/
   exit 2
 fi
 
-# A wrapper project: the firmware build plus tests/firmware/model_tests.cmake (include_guard
-# makes this a no-op if firmware/CMakeLists.txt already includes it).
-mkdir -p "$work/project"
-cat > "$work/project/CMakeLists.txt" <<EOF
-cmake_minimum_required(VERSION 3.20)
-project(rig_fuzz C CXX)
-add_subdirectory("$repo/firmware" firmware)
-include("$repo/tests/firmware/model_tests.cmake")
-EOF
-CC=clang CXX=clang++ cmake -S "$work/project" -B "$work/build" -G Ninja -DRIG_FUZZ=ON \
+# firmware/CMakeLists.txt includes tests/firmware/model_tests.cmake, which adds fuzz_frames
+# when RIG_FUZZ is on.
+mkdir -p "$work"
+CC=clang CXX=clang++ cmake -S "$repo/firmware" -B "$work/build" -G Ninja -DRIG_FUZZ=ON \
   -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DRIG_FUZZ_SANITIZERS="${FUZZ_SANITIZERS:-"-fsanitize=address,undefined;-fno-sanitize-recover=undefined"}" \
   >"$work/configure.log" \

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <type_traits>
 
 #include <pb_decode.h>
 #include <pb_encode.h>
@@ -276,11 +277,11 @@ rig_ErrorCode Board::on_set_limits(const rig_SetLimits& request) {
 rig_ErrorCode Board::on_load_trajectory(const rig_LoadTrajectory& request) {
   // nanopb stores whatever number arrived in the enum field; reading an out-of-range value as the
   // enum type is undefined behaviour, so the range check reads its bytes as a plain integer.
-  static_assert(sizeof request.shape == sizeof(int32_t), "nanopb enums are 32-bit here");
-  int32_t shape_number;
+  // (Its size follows the ABI: 4 bytes natively, 1 byte with the ARM EABI's short enums.)
+  std::underlying_type_t<rig_TrajectoryShape> shape_number;
   std::memcpy(&shape_number, &request.shape, sizeof shape_number);
-  if (shape_number < rig_TrajectoryShape_TRAJECTORY_WAYPOINTS ||
-      shape_number > rig_TrajectoryShape_TRAJECTORY_LEMNISCATE) {
+  if (int32_t(shape_number) < rig_TrajectoryShape_TRAJECTORY_WAYPOINTS ||
+      int32_t(shape_number) > rig_TrajectoryShape_TRAJECTORY_LEMNISCATE) {
     return rig_ErrorCode_ERR_INVALID;
   }
   if (player_.active()) return rig_ErrorCode_ERR_BUSY;
