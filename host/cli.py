@@ -24,55 +24,14 @@ class _Parser(argparse.ArgumentParser):
 
 
 # ----------------------------------------------------------------------------- small CSV helpers
-def read_columns(path, prefixes, what):
-    """Numeric columns of a CSV file: ``u0..`` (prefixes='u') or ``x,y,z`` / ``x0,y0,z0,..``."""
-    path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except FileNotFoundError:
-        raise CommandError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CommandError(f"{path}: cannot read file ({exc})") from None
-    start = 0
-    while start < len(lines) and (lines[start].startswith("#") or not lines[start].strip()):
-        start += 1
-    if start == len(lines):
-        raise CommandError(f"{path}: empty file, expected a header line with {what}")
-    reader = csv.reader(lines[start:])
-    header = [h.strip() for h in next(reader)]
-    if prefixes == "u":
-        names = []
-        while f"u{len(names)}" in header:
-            names.append(f"u{len(names)}")
-    elif all(a in header for a in "xyz"):
-        names = ["x", "y", "z"]
-    else:
-        names = []
-        while all(f"{a}{len(names) // 3}" in header for a in "xyz"):
-            names += [f"{a}{len(names) // 3}" for a in "xyz"]
-    if not names:
-        raise CommandError(f"{path}, line {start + 1}: no {what} columns in header {','.join(header)}")
-    index = [header.index(n) for n in names]
-    rows = []
-    for offset, row in enumerate(reader):
-        line = start + 2 + offset
-        if not row or all(not c.strip() for c in row):
-            continue
-        if len(row) != len(header):
-            raise CommandError(f"{path}, line {line}: {len(row)} fields, header has {len(header)}")
-        values = []
-        for i, n in zip(index, names):
-            try:
-                v = float(row[i])
-            except ValueError:
-                raise CommandError(f"{path}, line {line}: column {n!r}: {row[i]!r} is not a number") from None
-            if not np.isfinite(v):
-                raise CommandError(f"{path}, line {line}: column {n!r}: {row[i]!r} is not finite")
-            values.append(v)
-        rows.append(values)
-    if not rows:
-        raise CommandError(f"{path}: no data rows after the header")
-    return names, np.array(rows)
+def read_columns(path, columns):
+    """Input columns (``u0..``, columns="inputs") or target columns (``x,y,z`` / ``x0,y0,z0,..``,
+    columns="outputs") of a CSV file, validated like a data set (host.data)."""
+    from host.data import load_dataset
+    ds = load_dataset(path, columns=columns)
+    if columns == "inputs":
+        return ds.input_names, ds.inputs
+    return ds.output_names, ds.outputs
 
 
 def write_columns(path, names, values, integer=False):
@@ -162,7 +121,7 @@ def _load_model(path):
 def cmd_fk(args):
     out = _out_path(args.out)
     est, meta = _load_model(args.model)
-    names, U = read_columns(args.inputs, "u", "input (u0, u1, ...)")
+    names, U = read_columns(args.inputs, "inputs")
     expected = meta.get("input_names")
     if expected and len(names) != len(expected):
         raise CommandError(f"{args.inputs}: {len(names)} input columns, the model takes {len(expected)}")
@@ -174,7 +133,7 @@ def cmd_fk(args):
 def cmd_ik(args):
     out = _out_path(args.out)
     est, meta = _load_model(args.model)
-    names, S = read_columns(args.targets, "xyz", "target (x,y,z or x0,y0,z0,...)")
+    names, S = read_columns(args.targets, "outputs")
     expected = meta.get("output_names")
     if expected and len(names) != len(expected):
         raise CommandError(f"{args.targets}: {len(names)} target columns, the model gives {len(expected)}")

@@ -69,7 +69,10 @@ def output_names(n_points: int) -> list[str]:
     return [f"{axis}{p}" for p in range(n_points) for axis in "xyz"]
 
 
-def _check_header(header: list[str], source: str, line: int):
+COLUMN_SETS = ("both", "inputs", "outputs")
+
+
+def _check_header(header: list[str], source: str, line: int, columns: str = "both"):
     names = [name.strip() for name in header]
     seen = set()
     for name in names:
@@ -80,6 +83,9 @@ def _check_header(header: list[str], source: str, line: int):
         seen.add(name)
 
     input_indices = sorted(int(m.group(1)) for m in map(_INPUT_NAME.match, names) if m)
+    output_matches = [m for m in map(_OUTPUT_NAME.match, names) if m]
+    if columns == "outputs" and not input_indices:
+        return names, [], _check_output_names(output_matches, seen, source, line)
     if not input_indices:
         raise DataError(source, line, "no actuator input columns (expected u0, u1, ...)")
     n_inputs = len(input_indices)
@@ -89,7 +95,12 @@ def _check_header(header: list[str], source: str, line: int):
     if n_inputs > MAX_INPUTS:
         raise DataError(source, line, f"{n_inputs} input columns; at most {MAX_INPUTS} supported")
 
-    output_matches = [m for m in map(_OUTPUT_NAME.match, names) if m]
+    if columns == "inputs" and not output_matches:
+        return names, input_names(n_inputs), []
+    return names, input_names(n_inputs), _check_output_names(output_matches, seen, source, line)
+
+
+def _check_output_names(output_matches, seen: set, source: str, line: int) -> list[str]:
     plain = [m for m in output_matches if m.group(2) == ""]
     numbered = [m for m in output_matches if m.group(2) != ""]
     if plain and numbered:
@@ -107,7 +118,7 @@ def _check_header(header: list[str], source: str, line: int):
     missing = [name for name in expected if name not in seen]
     if missing:
         raise DataError(source, line, f"missing tip coordinate column(s): {', '.join(missing)}")
-    return names, input_names(n_inputs), expected
+    return expected
 
 
 def _parse_float_column(column: np.ndarray, name: str, line_numbers: np.ndarray, source: str,
@@ -131,8 +142,15 @@ def _parse_float_column(column: np.ndarray, name: str, line_numbers: np.ndarray,
     return values
 
 
-def parse_dataset(text: str, source: str = "<string>", min_rows: int = 1) -> Dataset:
-    """Parse CSV text (see module docstring); `source` names the file in error messages."""
+def parse_dataset(text: str, source: str = "<string>", min_rows: int = 1,
+                  columns: str = "both") -> Dataset:
+    """Parse CSV text (see module docstring); `source` names the file in error messages.
+
+    `columns` says which column sets the file must have: "both" for a data set, "inputs" for a
+    file of actuator inputs only (what `host fk` reads), "outputs" for tip targets only (`host ik`).
+    """
+    if columns not in COLUMN_SETS:
+        raise ValueError(f"columns must be one of {', '.join(COLUMN_SETS)}, got {columns!r}")
     lines = text.splitlines()
     comments = []
     first = 0
@@ -145,7 +163,7 @@ def parse_dataset(text: str, source: str = "<string>", min_rows: int = 1) -> Dat
     header_line = first + 1
     reader = csv.reader(io.StringIO("\n".join(lines[first:])))
     header = next(reader)
-    names, in_names, out_names = _check_header(header, source, header_line)
+    names, in_names, out_names = _check_header(header, source, header_line, columns)
 
     rows, line_numbers = [], []
     for row in reader:
@@ -189,8 +207,10 @@ def parse_dataset(text: str, source: str = "<string>", min_rows: int = 1) -> Dat
                    column_order=names)
 
 
-def load_dataset(path, min_rows: int = 1) -> Dataset:
-    """Read and validate a data set file; raises DataError naming the file and line."""
+def load_dataset(path, min_rows: int = 1, columns: str = "both") -> Dataset:
+    """Read and validate a data set file; raises DataError naming the file and line.
+
+    `columns`: see `parse_dataset` ("inputs" or "outputs" for files holding one set only)."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -200,7 +220,7 @@ def load_dataset(path, min_rows: int = 1) -> Dataset:
         raise DataError(path, None, f"not a UTF-8 text file ({error.reason})") from None
     except OSError as error:
         raise DataError(path, None, f"cannot read file ({error.strerror})") from None
-    return parse_dataset(text, source=str(path), min_rows=min_rows)
+    return parse_dataset(text, source=str(path), min_rows=min_rows, columns=columns)
 
 
 def _format_numbers(values: np.ndarray) -> list[str]:

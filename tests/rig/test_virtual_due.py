@@ -329,8 +329,10 @@ def test_line_trajectory_point_count_follows_the_spacing(start_rig):
     rig = start_rig(time_scale=50)
     client = rig.client
     # L = 20 mm at 4 mm spacing: n = 5 segments, 6 points including both ends
+    # standalone: at 50x the 2 s link timeout is 40 ms of real time, which a loaded machine can
+    # miss between two telemetry reads; the point generation, not the link, is under test here
     client.load_trajectory("line", start=(40.0, 0.0, -205.0), direction=(0.0, 20.0, 0.0),
-                           spacing=4.0, dwell_ms=100)
+                           spacing=4.0, dwell_ms=100, standalone=True)
     client.play()
     items = collect_telemetry(
         client, lambda t: t.WhichOneof("event") == "playback" and t.playback == rig_pb2.PLAYBACK_DONE,
@@ -372,7 +374,7 @@ def test_closed_curves_follow_the_thesis_equations(start_rig, shape, radius, exp
     client = rig.client
     centre = (0.0, 0.0, -170.0)
     client.load_trajectory(shape, centre=centre, radius=radius, rotation_x_deg=30.0,
-                           spacing=4.0, dwell_ms=100)
+                           spacing=4.0, dwell_ms=100, standalone=True)  # see the line test
     client.play()
     items = collect_telemetry(
         client, lambda t: t.WhichOneof("event") == "playback" and t.playback == rig_pb2.PLAYBACK_DONE,
