@@ -26,8 +26,8 @@ TABLE_4_1 = {  # data: [(clusters, order, thesis forward mm, thesis inverse mm)]
 }
 THESIS_CIRCLES = {("random", 1, 3): 0.3264, ("random", 2, 3): 1.1987,
                   ("permutation", 1, 4): 0.2863, ("permutation", 2, 3): 0.6454}
-CIRCLES = [((0.0, 0.0, 400.0), 40.0), ((0.0, 0.0, 380.0), 60.0), ((0.0, 0.0, 330.0), 80.0),
-           ((30.0, 0.0, 420.0), 30.0)]
+CIRCLES = [((0.0, 0.0, 350.0), 60.0), ((0.0, 0.0, 400.0), 40.0), ((0.0, 0.0, 300.0), 40.0),
+           ((30.0, 0.0, 380.0), 30.0)]
 
 
 def bha_inputs(robot, plan):

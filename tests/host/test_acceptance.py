@@ -11,7 +11,8 @@ from host.study import mean_euclidean, run_study, split_indices
 from host.trajectory import circle
 
 THESIS_SIGMA = sigma_for_fraction_within(6.0, 0.94)  # Fig. 4.2: 94% within 6 mm
-BHA_CIRCLE = dict(centre=(0.0, 0.0, 400.0), radius=40.0)
+# Mid-height of the one-segment workspace (tip z from about 250 to 450 mm), inside its limits.
+BHA_CIRCLE = dict(centre=(0.0, 0.0, 350.0), radius=60.0)
 
 
 @pytest.fixture(scope="module")
@@ -31,8 +32,8 @@ def test_noise_free_bha_one_cluster_order_4_is_far_below_a_millimetre(bha, bha_g
     for order in (4, 6):
         est = LocalPolynomialKinematics(n_clusters=1, order=order).fit(bha_grid[train], S[train])
         errors[order] = mean_euclidean(est.predict(bha_grid[val]), S[val])
-    assert errors[4] < 0.2   # measured 0.13 mm: the toroidal geometry is nearly polynomial
-    assert errors[6] < 0.01  # measured 0.005 mm
+    assert errors[4] < 0.05   # measured 0.038 mm: the toroidal geometry is nearly polynomial
+    assert errors[6] < 0.005
 
 
 def test_noisy_bha_study_best_forward_error_matches_thesis_table_4_1(bha, bha_grid):
@@ -46,7 +47,8 @@ def test_noisy_bha_study_best_forward_error_matches_thesis_table_4_1(bha, bha_gr
     assert noise_floor <= best < 1.02 * noise_floor
 
 
-@pytest.mark.parametrize("clusters, order, bound", [(1, 3, 1.5), (1, 4, 0.5), (2, 3, 1.2)])
+# Bounds: the thesis' circles (Fig. 4.4, random data): 0.33 mm with one cubic, 1.2 mm with two.
+@pytest.mark.parametrize("clusters, order, bound", [(1, 3, 0.33), (2, 3, 1.2)])
 def test_open_loop_circle_through_noise_free_bha(bha, clusters, order, bound):
     U = uniform_random(bha.input_low, bha.input_high, 8000, seed=0)  # thesis Fig. 4.4: random data
     S = SimulatedTracker(bha, THESIS_SIGMA, seed=0).measure(U)

@@ -34,6 +34,17 @@ def test_bha_is_symmetric_under_actuator_rotation():
     assert np.isclose(p[2], q[2])
 
 
+def test_bha_tip_offset_frames():
+    bent = np.array([[260.0, 200.0, 200.0]])
+    segment_end = segment_tip(bent, 100.0)
+    np.testing.assert_allclose(BHASegment().tip(bent), segment_end + [0.0, 0.0, 148.0], atol=1e-9)
+    lever = BHASegment(offset_frame="end").tip(bent) - segment_end
+    assert np.linalg.norm(lever) == pytest.approx(148.0)
+    assert lever[0, 2] < 148.0 - 1.0  # the lever turns with the bending
+    with pytest.raises(ValueError, match="offset_frame must be one of base, end"):
+        BHASegment(offset_frame="tip")
+
+
 def test_bha_inputs_are_clipped_to_the_thesis_range():
     robot = BHASegment()
     np.testing.assert_allclose(robot.tip([[50.0, 400.0, 200.0]]), robot.tip([[100.0, 300.0, 200.0]]))
