@@ -93,7 +93,8 @@ def cmd_train(args):
     train, val = split_indices(len(ds), args.train_fraction, 0, args.seed)
     est = LocalPolynomialKinematics(n_clusters=args.clusters, order=args.order,
                                     ik_order=args.ik_order, select=args.select,
-                                    neighbourhood=args.neighbourhood, random_state=args.seed)
+                                    neighbourhood=args.neighbourhood,
+                                    output_clamp=args.output_clamp, random_state=args.seed)
     est.fit(ds.inputs[train], ds.outputs[train])
     fwd = mean_euclidean(est.predict(ds.inputs[val]), ds.outputs[val])
     inv = mean_euclidean(est.inverse(ds.outputs[val]), ds.inputs[val])
@@ -280,6 +281,9 @@ def build_parser():
                    help="cluster selection for the inverse: classification tree or minimum error")
     p.add_argument("--train-fraction", type=_fraction, default=0.7)
     p.add_argument("--neighbourhood", action="store_true", help="fit clusters with neighbour overlap")
+    p.add_argument("--output-clamp", choices=("bounds", "extrapolation"), default="bounds",
+                   help="clamp every forward prediction to its cluster's output range (eq. 2.31, "
+                        "default) or only where the input lies outside the cluster's inputs")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, metavar="PATH")
     p.set_defaults(func=cmd_train)

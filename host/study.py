@@ -4,21 +4,23 @@ Every (clusters, order) combination is fitted on the same ``n_splits`` random sp
 standard deviation over splits of the forward error (mm, mean Euclidean distance between predicted
 and measured tip) and the inverse error (input units, mean Euclidean distance between the inputs
 the model gives for the measured tip and the inputs actually applied) are reported for training and
-validation, with the fit time. The pick minimises the normalised combined criterion of 4.2.3.B:
-each validation error divided by its maximum over the grid, then the mean of the squares.
+validation, with the fit time (what fitting that combination alone costs, although the orders of one
+cluster count and split share their k-means draws and tree, see `evaluate_orders`). The pick
+minimises the normalised combined criterion of 4.2.3.B: each validation error divided by its maximum
+over the grid, then the mean of the squares.
 """
 from __future__ import annotations
 
 import csv
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import joblib
 import numpy as np
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
-from host.learn import ClusteringError, LocalPolynomialKinematics
+from host.learn import fit_orders
 
 METRICS = ("fwd_train_mm", "fwd_val_mm", "inv_train", "inv_val", "fit_s")
 
@@ -43,33 +45,40 @@ def mean_euclidean(a, b):
     return float(np.mean(np.linalg.norm(np.asarray(a) - np.asarray(b), axis=1)))
 
 
-def evaluate_split(U, S, n_clusters, order, split, train_fraction=0.7, seed=0, select="tree",
-                   neighbourhood=False, inverse_train_max=1000):
-    """Fit one combination on one split; returns a dict of metrics, or the reason it failed.
+def evaluate_orders(U, S, n_clusters, orders, split, train_fraction=0.7, seed=0, select="tree",
+                    neighbourhood=False, inverse_train_max=1000):
+    """Fit every order for one cluster count on one split; one row of metrics (or the reason
+    it failed) per order.
 
-    The inverse training error is taken on at most ``inverse_train_max`` training rows (a fixed
+    The orders share the k-means draws and the tree (`host.learn.fit_orders`); each model is the
+    one fitting that combination alone gives, and ``fit_s`` is what that lone fit costs. The
+    inverse training error is taken on at most ``inverse_train_max`` training rows (a fixed
     random subset) to bound the cost; the inverse validation error uses every validation row.
+    BLAS/OpenMP run single-threaded here: the matrices are small, the parallelism is the grid's.
     """
     train, val = split_indices(len(U), train_fraction, split, seed)
-    est = LocalPolynomialKinematics(n_clusters=n_clusters, order=order, select=select,
-                                    neighbourhood=neighbourhood, random_state=seed + split)
-    row = {"clusters": n_clusters, "order": order, "split": split}
-    start = time.perf_counter()
-    try:
-        est.fit(U[train], S[train])
-    except ClusteringError as exc:
-        row["status"] = f"clusters cannot be formed: {exc}"
-        return row
-    row["fit_s"] = time.perf_counter() - start
     inv_sub = train
     if len(train) > inverse_train_max:
         inv_sub = np.random.default_rng([seed, split, 1]).choice(train, inverse_train_max, replace=False)
-    row["fwd_train_mm"] = mean_euclidean(est.predict(U[train]), S[train])
-    row["fwd_val_mm"] = mean_euclidean(est.predict(U[val]), S[val])
-    row["inv_train"] = mean_euclidean(est.inverse(S[inv_sub]), U[inv_sub])
-    row["inv_val"] = mean_euclidean(est.inverse(S[val]), U[val])
-    row["status"] = "ok"
-    return row
+    rows = []
+    with threadpool_limits(limits=1):
+        fits = fit_orders(U[train], S[train], orders, n_clusters=n_clusters, select=select,
+                          neighbourhood=neighbourhood, random_state=seed + split)
+        for fit in fits:
+            row = {"clusters": n_clusters, "order": fit.order, "split": split}
+            if fit.error is not None:
+                row["status"] = f"clusters cannot be formed: {fit.error}"
+                rows.append(row)
+                continue
+            est = fit.estimator
+            row["fit_s"] = fit.fit_s
+            row["fwd_train_mm"] = mean_euclidean(est.predict(U[train]), S[train])
+            row["fwd_val_mm"] = mean_euclidean(est.predict(U[val]), S[val])
+            row["inv_train"] = mean_euclidean(est.inverse(S[inv_sub]), U[inv_sub])
+            row["inv_val"] = mean_euclidean(est.inverse(S[val]), U[val])
+            row["status"] = "ok"
+            rows.append(row)
+    return rows
 
 
 @dataclass
@@ -135,15 +144,22 @@ def run_study(U, S, clusters, orders, n_splits=10, train_fraction=0.7, seed=0, s
     if isinstance(n_splits, bool) or int(n_splits) < 1:
         raise StudyError(f"number of splits must be >= 1, got {n_splits}")
     split_indices(len(U), train_fraction, 0, seed)  # validates the fraction before any work
-    tasks = [(c, o, s) for c in clusters for o in orders for s in range(int(n_splits))]
-    call = joblib.delayed(evaluate_split)
-    jobs = (call(U, S, c, o, s, train_fraction, seed, select, neighbourhood, inverse_train_max)
-            for c, o, s in tasks)
+    # one task per (clusters, split) fits all orders; the largest cluster counts go first so
+    # the slowest tasks do not finish last
+    tasks = [(c, s) for c in reversed(clusters) for s in range(int(n_splits))]
+    call = joblib.delayed(evaluate_orders)
+    jobs = (call(U, S, c, orders, s, train_fraction, seed, select, neighbourhood, inverse_train_max)
+            for c, s in tasks)
 
     def collect(backend_kwargs):
         parallel = joblib.Parallel(return_as="generator_unordered", **backend_kwargs)
-        return list(tqdm(parallel(jobs), total=len(tasks), desc="study", unit="fit",
-                         disable=not progress))
+        rows = []
+        with tqdm(total=len(tasks) * len(orders), desc="study", unit="fit",
+                  disable=not progress) as bar:
+            for task_rows in parallel(jobs):
+                rows += task_rows
+                bar.update(len(task_rows))
+        return rows
 
     if scheduler:
         from dask.distributed import Client  # optional dependency, only for --scheduler

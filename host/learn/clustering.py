@@ -14,6 +14,7 @@ tree's classes). Measured on the simulated module it made the forward error wors
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,30 +34,59 @@ class Partition:
     centroids: np.ndarray  # (K, N) in scaled input units
     members: list  # per cluster: indices of the samples its local model trains on
     seed: int  # seed of the accepted draw
+    draw: int = 0  # index of the accepted draw in its `KMeansDraws` sequence
+
+
+class KMeansDraws:
+    """The seeded sequence of k-means draws `partition` tries, each computed once on demand.
+
+    Draw i uses the i-th seed drawn from `random_state`, whatever k_min is asked for, so several
+    polynomial orders (several k_min) can share one sequence: `partition(k_min, order)` returns
+    the first draw whose clusters all hold k_min samples, exactly what `partition()` returns for
+    that k_min alone, and a higher order redraws only when that draw has a cluster too small.
+    """
+
+    def __init__(self, scaled_inputs: np.ndarray, n_clusters: int, random_state=None):
+        self.scaled_inputs = scaled_inputs
+        self.n_clusters = n_clusters
+        self._rng = check_random_state(random_state)
+        self.draws = []  # (seed, labels, centroids, sizes) of the draws made so far
+        self.seconds = []  # time each of those draws took
+
+    def draw(self, index: int):
+        """(seed, labels, centroids, cluster sizes) of draw `index` (0-based)."""
+        while len(self.draws) <= index:
+            start = time.perf_counter()
+            seed = int(self._rng.randint(np.iinfo(np.int32).max))
+            labels, centroids = _kmeans(self.scaled_inputs, self.n_clusters, seed)
+            self.seconds.append(time.perf_counter() - start)
+            self.draws.append((seed, labels, centroids, np.bincount(labels, minlength=self.n_clusters)))
+        return self.draws[index]
+
+    def partition(self, k_min: int, order: int, neighbourhood: bool = False) -> Partition:
+        """First draw whose clusters train on >= k_min samples (see module doc); else the error."""
+        n = self.scaled_inputs.shape[0]
+        if n < k_min or (not neighbourhood and n < self.n_clusters * k_min):
+            raise self._failure(k_min, order)
+        for index in range(MAX_DRAWS):
+            seed, labels, centroids, sizes = self.draw(index)
+            if neighbourhood:
+                members = _neighbourhoods(self.scaled_inputs, centroids, sizes, k_min)
+                return Partition(labels, centroids, members, seed, index)
+            if sizes.min() >= k_min:
+                members = [np.flatnonzero(labels == k) for k in range(self.n_clusters)]
+                return Partition(labels, centroids, members, seed, index)
+        raise self._failure(k_min, order)
+
+    def _failure(self, k_min, order):
+        return ClusteringError(f"cannot split {self.scaled_inputs.shape[0]} samples into "
+                               f"{self.n_clusters} clusters for order {order} (k_min = {k_min})")
 
 
 def partition(scaled_inputs: np.ndarray, n_clusters: int, k_min: int, order: int,
               neighbourhood: bool = False, random_state=None) -> Partition:
     """Cluster scaled inputs so every cluster trains on >= k_min samples (see module doc)."""
-    n = scaled_inputs.shape[0]
-
-    def failure():
-        return ClusteringError(f"cannot split {n} samples into {n_clusters} clusters for order "
-                               f"{order} (k_min = {k_min})")
-
-    if n < k_min or (not neighbourhood and n < n_clusters * k_min):
-        raise failure()
-    rng = check_random_state(random_state)
-    for _ in range(MAX_DRAWS):
-        seed = int(rng.randint(np.iinfo(np.int32).max))
-        labels, centroids = _kmeans(scaled_inputs, n_clusters, seed)
-        sizes = np.bincount(labels, minlength=n_clusters)
-        if neighbourhood:
-            return Partition(labels, centroids, _neighbourhoods(scaled_inputs, centroids, sizes, k_min), seed)
-        if sizes.min() >= k_min:
-            members = [np.flatnonzero(labels == k) for k in range(n_clusters)]
-            return Partition(labels, centroids, members, seed)
-    raise failure()
+    return KMeansDraws(scaled_inputs, n_clusters, random_state).partition(k_min, order, neighbourhood)
 
 
 def _kmeans(scaled_inputs: np.ndarray, n_clusters: int, seed: int):

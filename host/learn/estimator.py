@@ -5,7 +5,9 @@ polynomial of order `order`, an inverse polynomial of order `ik_order` and the o
 pseudoinverse model, and learns a pruned Gini tree from shape vectors to clusters.
 
 * forward (`predict`): the cluster of an actuator input is its nearest k-means centroid; that
-  cluster's polynomial, clamped to its output bounds, gives the shape vector.
+  cluster's polynomial gives the shape vector, clamped to the cluster's output bounds (eq. 2.31;
+  with ``output_clamp="extrapolation"`` only where the input lies outside the cluster's training
+  input box, see `host.learn.local_model.LocalModel.forward`).
 * inverse: the cluster is chosen by the tree (``select="tree"``) or by trying every cluster and
   keeping the one whose forward model lands closest to the target (``select="min"``).
 
@@ -34,6 +36,8 @@ inverse is mixed. Hence the default ``neighbourhood=False``.
 
 from __future__ import annotations
 
+import time
+from dataclasses import dataclass
 from numbers import Integral
 
 import numpy as np
@@ -42,12 +46,13 @@ from sklearn.utils import check_random_state
 from sklearn.utils.validation import check_array, check_is_fitted
 
 from .basis import MAX_INPUTS, MAX_ORDER, InputScaling, MonomialBasis, n_terms
-from .clustering import nearest_centroid, partition
+from .clustering import ClusteringError, KMeansDraws, nearest_centroid
 from .local_model import fit_local_model
 from .tree import fit_tree
 
 MAX_POINTS = 20
 SELECTIONS = ("tree", "min")
+OUTPUT_CLAMPS = ("bounds", "extrapolation")
 IK_SOLVERS = ("batched", "slsqp")
 
 
@@ -68,6 +73,8 @@ class LocalPolynomialKinematics(BaseEstimator):
     select : cluster selection for the inverse, "tree" or "min".
     neighbourhood : train each local model on the samples nearest its centroid (overlapping).
     ik_solver : "batched" (vectorised projected Levenberg-Marquardt) or "slsqp" (per target).
+    output_clamp : "bounds" clamps every forward prediction to the cluster's output bounds
+        (eq. 2.31); "extrapolation" only those whose input lies outside the cluster's inputs.
     random_state : seed of the clustering draws and the tree.
 
     Fitted attributes: n_inputs_, n_points_, ik_order_, k_min_, input_min_, input_max_,
@@ -75,13 +82,14 @@ class LocalPolynomialKinematics(BaseEstimator):
     """
 
     def __init__(self, n_clusters=1, order=3, ik_order=None, select="tree", neighbourhood=False,
-                 ik_solver="batched", random_state=None):
+                 ik_solver="batched", output_clamp="bounds", random_state=None):
         self.n_clusters = n_clusters
         self.order = order
         self.ik_order = ik_order
         self.select = select
         self.neighbourhood = neighbourhood
         self.ik_solver = ik_solver
+        self.output_clamp = output_clamp
         self.random_state = random_state
 
     # ----------------------------------------------------------------------------- validation
@@ -98,6 +106,8 @@ class LocalPolynomialKinematics(BaseEstimator):
             raise ValueError(f"select must be one of {SELECTIONS}, got {self.select!r}")
         if self.ik_solver not in IK_SOLVERS:
             raise ValueError(f"ik_solver must be one of {IK_SOLVERS}, got {self.ik_solver!r}")
+        if self.output_clamp not in OUTPUT_CLAMPS:
+            raise ValueError(f"output_clamp must be one of {OUTPUT_CLAMPS}, got {self.output_clamp!r}")
         if not isinstance(self.neighbourhood, (bool, np.bool_)):
             raise ValueError(f"neighbourhood must be True or False, got {self.neighbourhood!r}")
 
@@ -117,6 +127,14 @@ class LocalPolynomialKinematics(BaseEstimator):
     # ---------------------------------------------------------------------------------- fit
     def fit(self, X, y):
         """Learn from actuator inputs X (n, N) and shape vectors y (n, 3P) in mm."""
+        X, y, scaling = self._prepare(X, y)
+        draws = KMeansDraws(scaling.scale(X), self.n_clusters, self._partition_seed())
+        parts = draws.partition(self.k_min_, self._top_order(), bool(self.neighbourhood))
+        tree = fit_tree(y, parts.labels, random_state=parts.seed)
+        return self._fit_partitioned(X, y, scaling, parts, tree)
+
+    def _prepare(self, X, y):
+        """Validate parameters and data, set the data-shape attributes; (X, y, input scaling)."""
         self._validate_params()
         X = check_array(X, dtype=float, ensure_2d=True)
         y = check_array(y, dtype=float, ensure_2d=True)
@@ -130,20 +148,27 @@ class LocalPolynomialKinematics(BaseEstimator):
         self.n_inputs_ = self.n_features_in_ = X.shape[1]
         self.n_points_ = y.shape[1] // 3
         self.ik_order_ = self.order if self.ik_order is None else int(self.ik_order)
-        top_order = max(self.order, self.ik_order_)
-        self.k_min_ = n_terms(self.n_inputs_, top_order)
+        self.k_min_ = n_terms(self.n_inputs_, self._top_order())
         scaling = InputScaling.from_data(X)
         self.input_min_, self.input_max_ = scaling.input_min, scaling.input_max
-        rng = check_random_state(self.random_state)
-        parts = partition(scaling.scale(X), self.n_clusters, self.k_min_, top_order,
-                          neighbourhood=bool(self.neighbourhood),
-                          random_state=rng.randint(np.iinfo(np.int32).max))
+        return X, y, scaling
+
+    def _top_order(self):
+        """The higher of the forward and inverse orders: it sets k_min (eq. 2.41)."""
+        return max(self.order, self.order if self.ik_order is None else int(self.ik_order))
+
+    def _partition_seed(self):
+        """Seed of the k-means draw sequence (see `host.learn.clustering.KMeansDraws`)."""
+        return check_random_state(self.random_state).randint(np.iinfo(np.int32).max)
+
+    def _fit_partitioned(self, X, y, scaling, parts, tree):
+        """Fit the local models of an accepted partition; `tree` is the tree of its labels."""
         forward_basis, inverse_basis = self._bases()
         self.clusters_ = [fit_local_model(X[rows], y[rows], scaling, forward_basis, inverse_basis)
                           for rows in parts.members]
         self.centroids_ = parts.centroids
         self.labels_ = parts.labels
-        self.tree_ = fit_tree(y, parts.labels, random_state=parts.seed)
+        self.tree_ = tree
         return self
 
     # ------------------------------------------------------------------------------ helpers
@@ -158,7 +183,7 @@ class LocalPolynomialKinematics(BaseEstimator):
 
     # ---------------------------------------------------------------------------- forward
     def predict(self, X):
-        """Forward kinematics: shape vectors (n, 3P) in mm, clamped to the cluster bounds."""
+        """Forward kinematics: shape vectors (n, 3P) in mm, clamped (see `output_clamp`)."""
         check_is_fitted(self, "clusters_")
         X = self._check_inputs(X)
         x = self.scaling_.scale(X)
@@ -168,7 +193,8 @@ class LocalPolynomialKinematics(BaseEstimator):
         for k, cluster in enumerate(self.clusters_):
             rows = labels == k
             if rows.any():
-                shapes[rows] = cluster.forward(forward_basis, x[rows])
+                shapes[rows] = cluster.forward(forward_basis, self.scaling_, x[rows],
+                                               self.output_clamp)
         return shapes
 
     # ---------------------------------------------------------------------------- inverse
@@ -193,7 +219,8 @@ class LocalPolynomialKinematics(BaseEstimator):
             labels = np.zeros(len(y), dtype=np.int64)
             for k, cluster in enumerate(self.clusters_):
                 candidate = cluster.inverse(inverse_basis, scaling, y, self.ik_solver)
-                error = tip_errors(y, cluster.forward(forward_basis, scaling.scale(candidate)))
+                error = tip_errors(y, cluster.forward(forward_basis, scaling, scaling.scale(candidate),
+                                                         self.output_clamp))
                 better = error < best
                 inputs[better], best[better], labels[better] = candidate[better], error[better], k
         return (inputs, labels) if return_cluster else inputs
@@ -208,3 +235,52 @@ class LocalPolynomialKinematics(BaseEstimator):
         tags.target_tags.required = True
         tags.target_tags.multi_output = True
         return tags
+
+
+@dataclass
+class OrderFit:
+    """One order of `fit_orders`: the fitted estimator, or why its clusters cannot be formed."""
+
+    order: int
+    estimator: LocalPolynomialKinematics | None
+    error: ClusteringError | None
+    fit_s: float  # what fitting this order alone costs: own models + its k-means draws + its tree
+
+
+def fit_orders(X, y, orders, **params) -> list[OrderFit]:
+    """Fit `LocalPolynomialKinematics(order=d, **params)` for every d in `orders`, sharing work.
+
+    The k-means draws and the pruned tree do not depend on the order: every order takes the first
+    draw of one seeded sequence whose clusters hold its k_min (eq. 2.41), so orders whose k_min a
+    draw satisfies share it and its tree, and a higher order redraws only when a cluster is too
+    small for it (still at most 30 draws, else its `ClusteringError`). Each estimator equals the
+    one `fit` gives for that order alone with the same int (or None-drawn) `random_state`; the
+    draw sequence's seed is taken once from `random_state`. Results come in ascending order.
+    """
+    if "order" in params:
+        raise ValueError("fit_orders takes the orders as its `orders` argument, not as `order`")
+    orders = sorted({int(d) for d in orders})
+    draws, trees, tree_seconds, results = None, {}, {}, []
+    for order in orders:
+        start = time.perf_counter()
+        estimator = LocalPolynomialKinematics(order=order, **params)
+        X_, y_, scaling = estimator._prepare(X, y)
+        if draws is None:
+            draws = KMeansDraws(scaling.scale(X_), estimator.n_clusters, estimator._partition_seed())
+        shared_before = sum(draws.seconds) + sum(tree_seconds.values())
+        try:
+            parts = draws.partition(estimator.k_min_, estimator._top_order(),
+                                    bool(estimator.neighbourhood))
+        except ClusteringError as exc:
+            results.append(OrderFit(order, None, exc, time.perf_counter() - start))
+            continue
+        if parts.draw not in trees:
+            tree_start = time.perf_counter()
+            trees[parts.draw] = fit_tree(y_, parts.labels, random_state=parts.seed)
+            tree_seconds[parts.draw] = time.perf_counter() - tree_start
+        estimator._fit_partitioned(X_, y_, scaling, parts, trees[parts.draw])
+        shared_now = sum(draws.seconds) + sum(tree_seconds.values()) - shared_before
+        own = time.perf_counter() - start - shared_now
+        shared = sum(draws.seconds[:parts.draw + 1]) + tree_seconds[parts.draw]
+        results.append(OrderFit(order, estimator, None, own + shared))
+    return results

@@ -1,6 +1,7 @@
 """One cluster's models: forward polynomial, inverse polynomial and order-1 pseudoinverse.
 
-* forward (eq. 2.20, 2.30-2.31): s = clamp(W_f^T b_d(x), output bounds of the cluster)
+* forward (eq. 2.20, 2.30-2.31): s = W_f^T b_d(x), clamped to the output bounds of the cluster
+  (always, or only where x lies outside the cluster's training input box: `LocalModel.forward`)
 * inverse polynomial: order ik_order, fit on the same samples; eq. 2.36 is minimised over it within
   the cluster's input box (see `host.learn.inverse`)
 * pseudoinverse (eq. 2.37): alpha = clamp(A (s - w), input bounds), with the order-1 model
@@ -33,8 +34,26 @@ class LocalModel:
     pinv_offset: np.ndarray  # w, (3P,), mm
     n_samples: int
 
-    def forward(self, basis: MonomialBasis, x: np.ndarray) -> np.ndarray:
-        return np.clip(basis(x) @ self.forward_weights, self.output_min, self.output_max)
+    def forward(self, basis: MonomialBasis, scaling: InputScaling, x: np.ndarray,
+                output_clamp: str = "bounds") -> np.ndarray:
+        """Shape vectors for scaled inputs x, clamped to the cluster's output bounds (eq. 2.31).
+
+        ``output_clamp="bounds"`` clamps every prediction, as the thesis does: a safety bound
+        against a polynomial running off. Inside the training input box that bound is wrong
+        wherever the true extreme was not sampled: on the noise-free simulated BHA (8000 grid
+        samples, one cluster, order 8) the two held-out grid corners that carry the largest |x|
+        and z were cut by 5.9 and 4.1 mm, which alone made the mean validation error 0.0042 mm
+        instead of the fit's 6.7e-6 mm. ``"extrapolation"`` therefore clamps only the rows whose
+        input lies outside [input_min, input_max] (compared in scaled units).
+        """
+        raw = basis(x) @ self.forward_weights
+        if output_clamp == "bounds":
+            return np.clip(raw, self.output_min, self.output_max)
+        lower, upper = scaling.scale(self.input_min), scaling.scale(self.input_max)
+        outside = np.any((x < lower) | (x > upper), axis=1)
+        if outside.any():
+            raw[outside] = np.clip(raw[outside], self.output_min, self.output_max)
+        return raw
 
     def pseudoinverse(self, shapes: np.ndarray) -> np.ndarray:
         """Clamped order-1 inverse in raw units, exactly as the firmware evaluates it."""

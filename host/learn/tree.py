@@ -6,6 +6,13 @@ deterministic split of the training set (every fifth sample, index % 5 == 4, is 
 with the best held-out accuracy wins, ties go to the larger alpha, i.e. the smaller tree). The
 chosen alpha is then used to refit the tree on the whole training set.
 
+The held-out accuracy of every candidate alpha comes from ONE tree grown on the rest: pruning only
+collapses nodes of that tree, so the sequence of weakest-link prunes scikit-learn performs
+(`_pruning_sequence`, same arithmetic as its `_cost_complexity_prune`) says, for each alpha, which
+nodes are leaves, and a held-out sample is classified by the shallowest collapsed node on its
+path. That gives the same choice as refitting one pruned tree per candidate (as up to 2026-12-14:
+40 fits of ~20 ms each on 4480 samples; the test suite compares both) at the cost of one fit.
+
 The fitted tree is kept as flat arrays (the layout the model file and the firmware use): node i is
 a leaf when children_left[i] == -1; otherwise go left when s[feature[i]] <= threshold[i].
 """
@@ -57,6 +64,11 @@ class FlatTree:
         return self.leaf_class[node]
 
 
+def _node_classes(tree: DecisionTreeClassifier) -> np.ndarray:
+    """Majority class of every node, as sklearn's predict picks it (first maximum)."""
+    return tree.classes_[np.argmax(tree.tree_.value[:, 0, :], axis=1)].astype(np.int64)
+
+
 def _flatten(tree: DecisionTreeClassifier, ccp_alpha: float) -> FlatTree:
     t = tree.tree_
     leaf = t.children_left < 0
@@ -65,9 +77,98 @@ def _flatten(tree: DecisionTreeClassifier, ccp_alpha: float) -> FlatTree:
         children_right=np.where(leaf, -1, t.children_right).astype(np.int64),
         feature=np.where(leaf, -1, t.feature).astype(np.int64),
         threshold=np.where(leaf, 0.0, t.threshold).astype(np.float64),
-        leaf_class=tree.classes_[np.argmax(t.value[:, 0, :], axis=1)].astype(np.int64),
+        leaf_class=_node_classes(tree),
         ccp_alpha=float(ccp_alpha),
     )
+
+
+def _pruning_sequence(tree) -> tuple[np.ndarray, np.ndarray]:
+    """Weakest-link pruning of a grown sklearn `Tree` down to its root: (alphas, nodes) per step.
+
+    Step j collapses node nodes[j] at effective alpha alphas[j]. The float operations and their
+    order follow scikit-learn's `_cost_complexity_prune`, so the alphas equal those of
+    `cost_complexity_pruning_path` (after its leading 0) bit for bit and a tree refit with
+    ccp_alpha = a is this tree after the steps before the first alpha > a.
+    """
+    left, right = tree.children_left, tree.children_right
+    n_nodes = tree.node_count
+    weights = tree.weighted_n_node_samples
+    r_node = weights * tree.impurity / weights[0]
+    parent = np.full(n_nodes, -1, dtype=np.int64)
+    inner = left >= 0
+    parent[left[inner]] = np.flatnonzero(inner)
+    parent[right[inner]] = np.flatnonzero(inner)
+    parent_list, r_node_list = parent.tolist(), r_node.tolist()
+    r_branch = [0.0] * n_nodes
+    n_leaves = [0] * n_nodes
+    for leaf in np.flatnonzero(~inner).tolist():  # leaves in index order, as sklearn sums them
+        r_branch[leaf] = r_node_list[leaf]
+        node = leaf
+        while node != 0:
+            node = parent_list[node]
+            r_branch[node] += r_node_list[leaf]
+            n_leaves[node] += 1
+    r_branch = np.array(r_branch)
+    n_leaves = np.array(n_leaves, dtype=np.int64)
+    ancestors = [None] * n_nodes
+    candidate = inner.copy()
+    left_list, right_list = left.tolist(), right.tolist()
+    alphas, nodes = [], []
+    while candidate[0]:
+        index = np.flatnonzero(candidate)
+        subtree_alpha = (r_node[index] - r_branch[index]) / (n_leaves[index] - 1)
+        pruned = int(index[np.argmin(subtree_alpha)])  # first minimum, like sklearn's strict <
+        alphas.append(float(subtree_alpha.min()))
+        nodes.append(pruned)
+        stack = [pruned]
+        while stack:  # the branch below `pruned` leaves the tree
+            node = stack.pop()
+            if candidate[node]:
+                candidate[node] = False
+                stack += [left_list[node], right_list[node]]
+        if ancestors[pruned] is None:
+            chain, node = [], parent_list[pruned]
+            while node != -1:
+                chain.append(node)
+                node = parent_list[node]
+            ancestors[pruned] = np.array(chain, dtype=np.int64)
+        up = ancestors[pruned]
+        n_leaves[up] -= n_leaves[pruned] - 1
+        n_leaves[pruned] = 0
+        r_diff = r_node[pruned] - r_branch[pruned]
+        r_branch[pruned] = r_node[pruned]
+        r_branch[up] += r_diff
+    return np.array(alphas), np.array(nodes, dtype=np.int64)
+
+
+def _candidate_alphas(step_alphas: np.ndarray) -> np.ndarray:
+    alphas = np.unique(np.maximum(np.concatenate([[0.0], step_alphas]), 0.0))
+    if len(alphas) > MAX_CANDIDATE_ALPHAS:  # long paths: an evenly spread subset suffices
+        alphas = alphas[np.unique(np.linspace(0, len(alphas) - 1, MAX_CANDIDATE_ALPHAS).round()
+                                  .astype(int))]
+    return alphas
+
+
+def _held_out_accuracies(grown: DecisionTreeClassifier, step_alphas: np.ndarray,
+                         step_nodes: np.ndarray, alphas: np.ndarray, shapes: np.ndarray,
+                         labels: np.ndarray) -> np.ndarray:
+    """Held-out accuracy of `grown` pruned with each of `alphas` (see module doc)."""
+    collapse_step = np.full(grown.tree_.node_count, np.iinfo(np.int64).max)
+    collapse_step[step_nodes] = np.arange(len(step_nodes))
+    paths = grown.decision_path(shapes)  # CSR rows: node ids ascending = root to leaf
+    nodes, starts = paths.indices.astype(np.int64), paths.indptr[:-1]
+    leaf = nodes[paths.indptr[1:] - 1]
+    node_class = _node_classes(grown)
+    never = grown.tree_.node_count
+    accuracies = np.empty(len(alphas))
+    for i, alpha in enumerate(alphas):
+        # sklearn skips pruning for ccp_alpha == 0 and otherwise stops at the first alpha > a
+        n_steps = 0 if alpha == 0.0 else int(np.argmax(np.append(step_alphas, np.inf) > alpha))
+        collapsed = np.where(collapse_step[nodes] < n_steps, nodes, never)
+        stop = np.minimum.reduceat(collapsed, starts)
+        stop = np.where(stop == never, leaf, stop)
+        accuracies[i] = np.mean(node_class[stop] == labels)
+    return accuracies
 
 
 def fit_tree(shapes: np.ndarray, labels: np.ndarray, random_state: int = 0) -> FlatTree:
@@ -79,20 +180,13 @@ def fit_tree(shapes: np.ndarray, labels: np.ndarray, random_state: int = 0) -> F
     held_out = np.arange(n) % HOLD_OUT_EVERY == HOLD_OUT_EVERY - 1
     best_alpha = 0.0
     if held_out.sum() >= 1 and len(np.unique(labels[~held_out])) > 1:
-        grower = DecisionTreeClassifier(criterion="gini", random_state=random_state)
-        path = grower.cost_complexity_pruning_path(shapes[~held_out], labels[~held_out])
-        alphas = np.unique(np.maximum(path.ccp_alphas, 0.0))
-        if len(alphas) > MAX_CANDIDATE_ALPHAS:  # long paths: an evenly spread subset suffices
-            alphas = alphas[np.unique(np.linspace(0, len(alphas) - 1, MAX_CANDIDATE_ALPHAS).round()
-                                      .astype(int))]
-        best_accuracy = -1.0
-        for alpha in alphas:
-            candidate = DecisionTreeClassifier(criterion="gini", ccp_alpha=alpha,
-                                               random_state=random_state)
-            candidate.fit(shapes[~held_out], labels[~held_out])
-            accuracy = np.mean(candidate.predict(shapes[held_out]) == labels[held_out])
-            if accuracy >= best_accuracy:
-                best_accuracy, best_alpha = accuracy, float(alpha)
+        grown = DecisionTreeClassifier(criterion="gini", random_state=random_state)
+        grown.fit(shapes[~held_out], labels[~held_out])
+        step_alphas, step_nodes = _pruning_sequence(grown.tree_)
+        alphas = _candidate_alphas(step_alphas)
+        accuracies = _held_out_accuracies(grown, step_alphas, step_nodes, alphas,
+                                          shapes[held_out], labels[held_out])
+        best_alpha = float(alphas[len(alphas) - 1 - np.argmax(accuracies[::-1])])  # ties: larger
     final = DecisionTreeClassifier(criterion="gini", ccp_alpha=best_alpha, random_state=random_state)
     final.fit(shapes, labels)
     return _flatten(final, best_alpha)

@@ -67,3 +67,44 @@ def test_neighbourhood_members_overlap_and_follow_the_size_rule():
         assert distance[rows].max() <= np.sort(distance)[len(rows) - 1] + 1e-12
         assert len(np.intersect1d(rows, own)) >= 0.9 * len(own)
     assert sum(len(rows) for rows in result.members) > 400  # neighbours overlap
+
+
+def test_draw_sequence_serves_every_k_min_as_partition_alone():
+    from host.learn.clustering import KMeansDraws
+
+    x = np.random.default_rng(3).uniform(-1, 1, size=(400, 3))
+    draws = KMeansDraws(x, 12, random_state=11)
+    for order in (1, 2, 3):  # k_min 4, 10, 20 with ~33 samples per cluster
+        k_min = n_terms(3, order)
+        shared = draws.partition(k_min, order)
+        alone = partition(x, 12, k_min, order, random_state=11)
+        assert shared.seed == alone.seed and shared.draw == alone.draw
+        assert np.array_equal(shared.labels, alone.labels)
+        assert all(np.array_equal(a, b) for a, b in zip(shared.members, alone.members))
+        assert len(draws.draws) == shared.draw + 1  # no draw beyond the accepted one
+    assert len(draws.seconds) == len(draws.draws)
+    with pytest.raises(ClusteringError, match="cannot split 400 samples into 12 clusters for order 4"):
+        draws.partition(n_terms(3, 4), 4)  # k_min 35 > 400 / 12: fails without drawing
+    assert len(draws.draws) == shared.draw + 1
+
+
+def test_higher_k_min_redraws_only_when_a_cluster_is_too_small(monkeypatch):
+    from host.learn import clustering
+
+    x = np.random.default_rng(2).uniform(-1, 1, size=(200, 2))
+    calls = []
+    real_kmeans = clustering._kmeans
+
+    def first_draw_has_a_small_cluster(data, n_clusters, seed):
+        calls.append(seed)
+        if len(calls) == 1:
+            labels = np.zeros(len(data), dtype=np.int64)
+            labels[:20] = 1  # cluster 1 holds 20 samples: enough for k_min 10, not for 30
+            return labels, np.zeros((n_clusters, data.shape[1]))
+        return real_kmeans(data, n_clusters, seed)
+
+    monkeypatch.setattr(clustering, "_kmeans", first_draw_has_a_small_cluster)
+    draws = clustering.KMeansDraws(x, 2, random_state=0)
+    assert draws.partition(10, 1).draw == 0 and len(calls) == 1
+    assert draws.partition(30, 2).draw == 1 and len(calls) == 2
+    assert draws.partition(10, 1).draw == 0 and len(calls) == 2  # cached, not redrawn

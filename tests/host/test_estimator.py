@@ -6,7 +6,9 @@ from sklearn.base import clone
 from sklearn.exceptions import NotFittedError
 from sklearn.model_selection import KFold, cross_val_score
 
-from host.learn import ClusteringError, LocalPolynomialKinematics, tip_errors
+from host.learn import ClusteringError, LocalPolynomialKinematics, fit_orders, fit_tree, tip_errors
+from host.plans import permutation_grid
+from host.sim.bha import BHASegment
 
 from conftest import bending_tip
 
@@ -49,7 +51,7 @@ def test_tree_and_min_selection(robot_data):
     # min keeps, per target, the cluster whose own forward model lands closest
     forward_basis, _ = model._bases()
     errors = np.column_stack([
-        tip_errors(targets, c.forward(forward_basis, model.scaling_.scale(c.inverse(
+        tip_errors(targets, c.forward(forward_basis, model.scaling_, model.scaling_.scale(c.inverse(
             model._bases()[1], model.scaling_, targets)))) for c in model.clusters_])
     assert np.array_equal(min_labels, np.argmin(errors, axis=1))
     tree_error = errors[np.arange(len(targets)), tree_labels]
@@ -121,7 +123,8 @@ def test_sklearn_clone_params_and_cross_validation(robot_data):
     model = LocalPolynomialKinematics(n_clusters=2, order=2, select="min", random_state=4)
     params = model.get_params()
     assert params == {"n_clusters": 2, "order": 2, "ik_order": None, "select": "min",
-                      "neighbourhood": False, "ik_solver": "batched", "random_state": 4}
+                      "neighbourhood": False, "ik_solver": "batched", "output_clamp": "bounds",
+                      "random_state": 4}
     twin = clone(model).set_params(order=3)
     assert twin.order == 3 and model.order == 2 and not hasattr(twin, "clusters_")
     scores = cross_val_score(model, inputs, shapes, cv=KFold(3, shuffle=True, random_state=0))
@@ -174,3 +177,101 @@ def test_invalid_data_rejected(robot_data):
         model.predict(inputs[:, :2])
     with pytest.raises(ValueError, match="expected shape vectors of 3 values"):
         model.inverse(np.zeros((2, 6)))
+
+
+def _reference_tree(shapes, labels, random_state):
+    """fit_tree as it was: one pruned sklearn tree refit per candidate alpha on the hold-out."""
+    from sklearn.tree import DecisionTreeClassifier
+
+    from host.learn.tree import HOLD_OUT_EVERY, MAX_CANDIDATE_ALPHAS
+
+    held = np.arange(len(labels)) % HOLD_OUT_EVERY == HOLD_OUT_EVERY - 1
+    path = DecisionTreeClassifier(random_state=random_state).cost_complexity_pruning_path(
+        shapes[~held], labels[~held])
+    alphas = np.unique(np.maximum(path.ccp_alphas, 0.0))
+    if len(alphas) > MAX_CANDIDATE_ALPHAS:
+        alphas = alphas[np.unique(np.linspace(0, len(alphas) - 1, MAX_CANDIDATE_ALPHAS).round().astype(int))]
+    best_accuracy, best_alpha = -1.0, 0.0
+    for alpha in alphas:
+        tree = DecisionTreeClassifier(ccp_alpha=alpha, random_state=random_state)
+        accuracy = np.mean(tree.fit(shapes[~held], labels[~held]).predict(shapes[held]) == labels[held])
+        if accuracy >= best_accuracy:
+            best_accuracy, best_alpha = accuracy, float(alpha)
+    return DecisionTreeClassifier(ccp_alpha=best_alpha, random_state=random_state).fit(shapes, labels), best_alpha
+
+
+@pytest.mark.parametrize("n_classes, noise, seed", [(3, 0.0, 0), (8, 0.3, 1), (16, 1.0, 2)])
+def test_tree_alpha_choice_equals_refitting_every_candidate(robot_data, n_classes, noise, seed):
+    from host.learn.tree import _pruning_sequence
+    from sklearn.tree import DecisionTreeClassifier
+
+    inputs, shapes = robot_data
+    rng = np.random.default_rng(seed)
+    shapes = shapes + noise * rng.normal(size=shapes.shape)  # noisy classes: long pruning paths
+    labels = np.argmin(((inputs[:, None, :] - rng.uniform(0, 255, (n_classes, 3))) ** 2).sum(2), axis=1)
+    flat = fit_tree(shapes, labels, random_state=seed)
+    reference, alpha = _reference_tree(shapes, labels, seed)
+    assert flat.ccp_alpha == alpha
+    assert flat.n_nodes == reference.tree_.node_count
+    assert np.array_equal(flat.feature[flat.feature >= 0], reference.tree_.feature[reference.tree_.feature >= 0])
+    grown = DecisionTreeClassifier(random_state=seed).fit(shapes, labels)
+    steps, _ = _pruning_sequence(grown.tree_)
+    assert np.array_equal(np.concatenate([[0.0], steps]),
+                          grown.cost_complexity_pruning_path(shapes, labels).ccp_alphas)
+
+
+def test_fit_orders_equals_fitting_each_order_alone(robot_data):
+    inputs, shapes = robot_data
+    inputs, shapes = inputs[:700], shapes[:700]
+    # 12 clusters of ~58 samples: orders 1-3 (k_min 4, 10, 20) can be formed, order 6
+    # (k_min 84 > 700 / 12) cannot
+    fits = fit_orders(inputs, shapes, [3, 1, 2, 6], n_clusters=12, random_state=5)
+    assert [f.order for f in fits] == [1, 2, 3, 6]
+    probe = np.random.default_rng(9).uniform(10, 245, size=(60, 3))
+    for fit in fits[:3]:
+        alone = LocalPolynomialKinematics(n_clusters=12, order=fit.order, random_state=5).fit(inputs, shapes)
+        shared = fit.estimator
+        assert fit.error is None and fit.fit_s > 0
+        assert np.array_equal(shared.labels_, alone.labels_)
+        assert np.array_equal(shared.predict(probe), alone.predict(probe))
+        assert np.array_equal(shared.inverse(bending_tip(probe)), alone.inverse(bending_tip(probe)))
+        for field in ("children_left", "feature", "threshold", "leaf_class"):
+            assert np.array_equal(getattr(shared.tree_, field), getattr(alone.tree_, field))
+    assert fits[0].estimator.tree_ is fits[1].estimator.tree_  # one draw and one tree serve both
+    with pytest.raises(ClusteringError) as alone_error:
+        LocalPolynomialKinematics(n_clusters=12, order=6, random_state=5).fit(inputs, shapes)
+    assert fits[3].estimator is None and str(fits[3].error) == str(alone_error.value)
+    with pytest.raises(ValueError, match="orders as its `orders` argument"):
+        fit_orders(inputs, shapes, [1], order=2)
+
+
+def test_clamp_only_where_extrapolating_keeps_the_least_squares_accuracy_at_held_out_extremes():
+    # Every grid corner (where the tip's coordinates take their extremes) plus every fourth
+    # sample is held out. The thesis' clamp (eq. 2.31, output_clamp="bounds") cuts the corners to
+    # the training range; "extrapolation" clamps only outside the training inputs, which the
+    # corners are not.
+    robot = BHASegment()
+    inputs = permutation_grid(robot.input_low, robot.input_high, 9)  # 9 levels: order 8 determined
+    shapes = robot.tip(inputs)
+    corner = np.all((inputs == robot.input_low) | (inputs == robot.input_high), axis=1)
+    held = corner | (np.arange(len(inputs)) % 4 == 0)
+    errors = {}
+    for clamp in ("bounds", "extrapolation"):
+        model = LocalPolynomialKinematics(order=8, output_clamp=clamp, random_state=0)
+        model.fit(inputs[~held], shapes[~held])
+        errors[clamp] = tip_errors(shapes[held], model.predict(inputs[held]))
+    assert errors["extrapolation"].mean() < 1e-4 and errors["extrapolation"][corner[held]].max() < 1e-3
+    assert errors["bounds"][corner[held]].max() > 1.0  # eq. 2.31 cuts the unsampled extremes
+
+
+def test_predictions_are_clamped_to_the_cluster_output_bounds_by_default():
+    robot = BHASegment()
+    inputs = permutation_grid(robot.input_low, robot.input_high, 9)
+    shapes = robot.tip(inputs)
+    model = LocalPolynomialKinematics(order=3, random_state=0).fit(inputs, shapes)
+    far = np.array([[100.0, 300.0, 300.0], [300.0, 100.0, 100.0]])
+    predicted = model.predict(far)
+    cluster = model.clusters_[0]
+    assert np.all(predicted >= cluster.output_min - 1e-12) and np.all(predicted <= cluster.output_max + 1e-12)
+    with pytest.raises(ValueError, match="output_clamp must be one of"):
+        LocalPolynomialKinematics(output_clamp="never").fit(inputs, shapes)

@@ -3,7 +3,9 @@ import pytest
 
 from host.plans import permutation_grid
 from host.sim import PneumaticModule, SimulatedTracker, digit_span_to_pa
-from host.study import StudyError, markdown_table, run_study, split_indices, summarise
+from host.learn import ClusteringError, LocalPolynomialKinematics
+from host.study import (StudyError, evaluate_orders, markdown_table, mean_euclidean, run_study,
+                        split_indices, summarise)
 
 
 @pytest.fixture(scope="module")
@@ -93,3 +95,24 @@ def test_unreachable_scheduler_is_a_clear_error(module_data):
     with pytest.raises(StudyError, match="cannot reach the Dask scheduler at tcp://127.0.0.1:9"):
         run_study(U, S, [1], [1], n_splits=1, scheduler="tcp://127.0.0.1:9", progress=False,
                   scheduler_timeout="1s")
+
+
+def test_one_task_per_cluster_count_gives_the_rows_of_lone_fits(module_data):
+    U, S = module_data
+    rows = evaluate_orders(U, S, 6, [1, 2, 3], split=1, seed=4, inverse_train_max=100)
+    train, val = split_indices(len(U), 0.7, 1, 4)
+    inv_sub = np.random.default_rng([4, 1, 1]).choice(train, 100, replace=False)
+    assert [r["order"] for r in rows] == [1, 2, 3]
+    for row in rows:
+        est = LocalPolynomialKinematics(n_clusters=6, order=row["order"], random_state=5)
+        try:
+            est.fit(U[train], S[train])
+        except ClusteringError as exc:  # 240 rows in 6 clusters of >= 20: may not form
+            assert row["status"] == f"clusters cannot be formed: {exc}"
+            continue
+        assert row["status"] == "ok" and row["fit_s"] > 0
+        assert row["fwd_val_mm"] == mean_euclidean(est.predict(U[val]), S[val])
+        assert row["fwd_train_mm"] == mean_euclidean(est.predict(U[train]), S[train])
+        assert row["inv_val"] == mean_euclidean(est.inverse(S[val]), U[val])
+        assert row["inv_train"] == mean_euclidean(est.inverse(S[inv_sub]), U[inv_sub])
+    assert rows[0]["status"] == "ok" and rows[1]["status"] == "ok"
