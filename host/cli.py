@@ -210,22 +210,26 @@ def cmd_demo(args):
 
 
 # ----------------------------------------------------------------------------- parser
-def _positive_float(text):
+def _finite_float(text):
     try:
         v = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (np.isfinite(v) and v > 0):
+    if not np.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return v
+
+
+def _positive_float(text):
+    v = _finite_float(text)
+    if v <= 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
     return v
 
 
 def _non_negative_float(text):
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (np.isfinite(v) and v >= 0):
+    v = _finite_float(text)
+    if v < 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be a number >= 0")
     return v
 
