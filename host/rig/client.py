@@ -141,6 +141,10 @@ class RigClient:
     def vent(self) -> rig_pb2.Response:
         return self.request("vent", rig_pb2.Vent())
 
+    def estop(self) -> rig_pb2.Status:
+        """Software emergency stop: the board vents and refuses outputs until clear_fault()."""
+        return self.request("estop", rig_pb2.EStop()).status
+
     def clear_fault(self) -> rig_pb2.Response:
         return self.request("clear_fault", rig_pb2.ClearFault())
 

@@ -503,6 +503,30 @@ TEST_F(BoardTest, WatchdogResetBootsIntoALatchedFault) {
   EXPECT_EQ(set_digits({1, 1, 1}).error, rig_ErrorCode_OK);
 }
 
+TEST_F(BoardTest, EStopVentsAndLatchesUntilClearFault) {
+  set_digits({40, 40, 40});
+  load_waypoints({{1, 2, 3}}, 100);
+  rig_Request estop = rig_Request_init_zero;
+  estop.seq = ++seq;
+  estop.which_body = rig_Request_estop_tag;
+  const auto messages = exchange(rig_test::request_frame(estop));
+  bool fault_telemetry = false;
+  for (const auto& m : messages) {
+    if (m.which_kind == rig_BoardMessage_telemetry_tag &&
+        m.kind.telemetry.which_event == rig_Telemetry_fault_raised_tag) {
+      fault_telemetry = m.kind.telemetry.event.fault_raised == rig_FaultCause_FAULT_ESTOP;
+    }
+  }
+  EXPECT_TRUE(fault_telemetry);
+  EXPECT_EQ(first3(), (std::vector<int>{0, 0, 0}));
+  EXPECT_EQ(simple(rig_Request_get_status_tag).body.status.fault, rig_FaultCause_FAULT_ESTOP);
+  EXPECT_EQ(set_digits({10, 10, 10}).error, rig_ErrorCode_ERR_FAULT);
+  EXPECT_EQ(simple(rig_Request_play_tag).error, rig_ErrorCode_ERR_FAULT);
+  EXPECT_EQ(simple(rig_Request_clear_fault_tag).body.status.fault, rig_FaultCause_FAULT_NONE);
+  EXPECT_EQ(first3(), (std::vector<int>{0, 0, 0}));  // clearing does not re-pressurise
+  EXPECT_EQ(set_digits({10, 10, 10}).error, rig_ErrorCode_OK);
+}
+
 TEST_F(BoardTest, VentAnswersWithZeroDigits) {
   set_digits({30, 30, 30});
   const rig_Response r = simple(rig_Request_vent_tag);

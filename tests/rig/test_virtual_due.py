@@ -167,6 +167,22 @@ def test_repeated_bad_frames_latch_a_fault_until_cleared(rig):
     assert list(client.set_digits([20, 20, 20]).digits) == [20, 20, 20]
 
 
+def test_estop_vents_and_latches_until_cleared(rig):
+    client = rig.client
+    client.set_digits([30, 30, 30])
+    latch_of(rig, (30, 30, 30))
+    status = client.estop()
+    assert status.fault == rig_pb2.FAULT_ESTOP and list(status.digits) == [0, 0, 0]
+    latch_of(rig, (0, 0, 0))
+    raised = collect_telemetry(client, lambda t: t.WhichOneof("event") == "fault_raised", timeout=1.0)
+    assert raised[-1].fault_raised == rig_pb2.FAULT_ESTOP
+    with pytest.raises(RigError, match="ERR_FAULT"):
+        client.set_target(0.0, 0.0, -170.0)
+    client.clear_fault()
+    assert list(client.status().digits) == [0, 0, 0]  # clearing does not re-pressurise
+    assert list(client.set_digits([30, 30, 30]).digits) == [30, 30, 30]
+
+
 # ---------------------------------------------------------------- link loss
 
 

@@ -183,6 +183,10 @@ void Board::dispatch(uint32_t now) {
       break;
     case rig_Request_heartbeat_tag:
       break;
+    case rig_Request_estop_tag:
+      on_estop(now);
+      response.which_body = rig_Response_status_tag;
+      break;
     default:
       error = rig_ErrorCode_ERR_UNSUPPORTED;
       break;
@@ -339,6 +343,16 @@ rig_ErrorCode Board::on_play(uint32_t now) {
 void Board::on_vent() {
   if (player_.active()) finish_playback(PlaybackState::kIdle);
   safety_.vent();
+}
+
+void Board::on_estop(uint32_t now) {
+  if (player_.active()) finish_playback(PlaybackState::kIdle);
+  if (safety_.faulted()) return;  // already latched with every output at 0: keep the first cause
+  safety_.raise_fault(Fault::kEstop);  // latch and vent
+  rig_Telemetry telemetry = rig_Telemetry_init_zero;
+  telemetry.which_event = rig_Telemetry_fault_raised_tag;
+  telemetry.event.fault_raised = rig_FaultCause_FAULT_ESTOP;
+  send_telemetry(telemetry, now);
 }
 
 void Board::command_point(uint32_t now) {

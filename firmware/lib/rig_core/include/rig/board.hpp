@@ -52,6 +52,7 @@ class Board {
   rig_ErrorCode on_load_trajectory(const rig_LoadTrajectory& request);
   rig_ErrorCode on_play(uint32_t now);
   void on_vent();
+  void on_estop(uint32_t now);
 
   bool model_usable() const;
   void command_point(uint32_t now);
