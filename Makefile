@@ -17,7 +17,7 @@ firmware: setup
 firmware-size: firmware
 	cmake --build $(BUILD) --target firmware-size
 
-demo: setup
+demo: firmware
 	$(VENV)/host demo
 
 test: firmware firmware-size

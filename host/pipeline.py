@@ -1,8 +1,12 @@
 """The demo job: simulated pneumatic module -> data -> study -> model -> open-loop trajectories.
 
-Until the board loop exists this is the project's main end-to-end run. Everything goes into
-``<out_root>/<UTC timestamp>/``: the data set, the study tables and plots, the model file, one
-PNG per trajectory (targets vs reached) and ``run.json`` with seed, versions, model id and errors.
+The trained model drives the trajectories open loop through the noise-free simulator; then the
+same trajectories play on the virtual Due (when it is built), which generates the points, inverts
+them with its on-board model and latches the digits that move the simulated module
+(`host.virtual_rig`). The board runs its committed default model: uploading the trained one comes
+with export-model. Everything goes into ``<out_root>/<UTC timestamp>/``: the data set, the study
+tables and plots, the model file, one PNG per trajectory and per board run (targets vs reached)
+and ``run.json`` with seed, versions, model ids and errors.
 """
 from __future__ import annotations
 
@@ -21,8 +25,10 @@ from host.learn import LocalPolynomialKinematics
 from host.model_file import file_sha256, save_model
 from host.plans import permutation_grid
 from host.plots import plot_trajectory
+from host.rig.virtual_due import VirtualDueNotBuilt, find_binary
 from host.sim import PneumaticModule, SimulatedTracker, digit_span_to_pa
 from host.study import markdown_table, run_study, split_indices, write_outputs
+from host.virtual_rig import play_on_virtual_due
 
 
 @dataclass(frozen=True)
@@ -37,11 +43,13 @@ class DemoConfig:
 FULL = DemoConfig(levels=20, noise_sigma_mm=0.7, clusters=(1, 2, 4, 8), orders=(2, 3, 4), n_splits=3)
 QUICK = DemoConfig(levels=10, noise_sigma_mm=0.7, clusters=(1, 2), orders=(2, 3), n_splits=2)
 
-# Inside the simulated module's workspace (rest tip at z = -150 mm, full elongation z = -228 mm).
+# Inside the simulated module's workspace (rest tip at z = -150 mm, full elongation z = -228 mm);
+# the same parameters go to host.trajectory and to the board's trajectory generator.
+SPACING_MM = 4.0
 DEMO_TRAJECTORIES = {
-    "line": lambda: trajectory.line((-40.0, -20.0, -175.0), (80.0, 40.0, -10.0)),
-    "circle": lambda: trajectory.circle((0.0, 0.0, -185.0), 40.0, rotation_x_deg=10.0),
-    "lemniscate": lambda: trajectory.lemniscate((0.0, 0.0, -185.0), 55.0, rotation_x_deg=10.0),
+    "line": dict(start=(-40.0, -20.0, -175.0), direction=(80.0, 40.0, -10.0)),
+    "circle": dict(centre=(0.0, 0.0, -185.0), radius=40.0, rotation_x_deg=10.0),
+    "lemniscate": dict(centre=(0.0, 0.0, -185.0), radius=55.0, rotation_x_deg=10.0),
 }
 
 
@@ -117,17 +125,15 @@ def run_demo(out_root="runs", quick=False, seed=0, n_jobs=-1, progress=True, ech
         "train_fraction": 0.7})
 
     results = {}
-    for name, make in DEMO_TRAJECTORIES.items():
-        targets = make()
+    echo(f"open loop, trained model {model_id} through the noise-free simulator:")
+    for name, parameters in DEMO_TRAJECTORIES.items():
+        targets = trajectory.TRAJECTORIES[name](spacing=SPACING_MM, **parameters)
         _, reached, err = drive_open_loop(model, robot, targets)
         png = folder / f"trajectory_{name}.png"
-        plot_trajectory(targets, reached, png,
-                        f"{name}: {err.mean():.2f} ± {err.std():.2f} mm "
-                        f"({pick['clusters']} cl., order {pick['order']})")
-        results[name] = {"points": len(targets), "mean_mm": float(err.mean()),
-                         "std_mm": float(err.std()), "max_mm": float(err.max()), "plot": str(png)}
-        echo(f"{name:10s} {len(targets):4d} points: tip error {err.mean():.3f} ± {err.std():.3f} mm "
-             f"(max {err.max():.3f}) -> {png}")
+        results[name] = _report(name, targets, reached, png, echo,
+                                f"{pick['clusters']} cl., order {pick['order']}")
+
+    board = _board_runs(robot, folder, echo)
 
     summary = {"seed": seed, "quick": quick, "versions": _versions(), "model_id": model_id,
                "model_file": str(model_path), "data": str(data_path),
@@ -140,7 +146,37 @@ def run_demo(out_root="runs", quick=False, seed=0, n_jobs=-1, progress=True, ech
                                   "forward_val_mm": pick["fwd_val_mm_mean"],
                                   "inverse_val_digits": pick["inv_val_mean"],
                                   "inverse_val_pa": pick["inv_val_pa_mean"]}},
-               "trajectories": results, "wall_s": time.perf_counter() - started}
+               "trajectories": results, "board": board, "wall_s": time.perf_counter() - started}
     (folder / "run.json").write_text(json.dumps(summary, indent=2))
     echo(f"run folder: {folder} (model {model_id}, {summary['wall_s']:.1f} s)")
     return summary
+
+
+def _report(name, targets, reached, png, echo, label):
+    """Plot and print one trajectory's tip errors; their summary for run.json."""
+    err = np.linalg.norm(reached - targets, axis=1)
+    plot_trajectory(targets, reached, png, f"{name}: {err.mean():.2f} ± {err.std():.2f} mm ({label})")
+    echo(f"  {name:10s} {len(targets):4d} points: tip error {err.mean():.3f} ± {err.std():.3f} mm "
+         f"(max {err.max():.3f}) -> {png}")
+    return {"points": len(targets), "mean_mm": float(err.mean()), "std_mm": float(err.std()),
+            "max_mm": float(err.max()), "plot": str(png)}
+
+
+def _board_runs(robot, folder, echo):
+    """The demo trajectories played on the virtual Due with its on-board model, or None when the
+    virtual Due is not built."""
+    try:
+        find_binary()
+    except VirtualDueNotBuilt as missing:
+        echo(f"virtual Due not built, board runs skipped: {missing}")
+        return None
+    runs = {}
+    for name, parameters in DEMO_TRAJECTORIES.items():
+        run = play_on_virtual_due(robot, name, spacing=SPACING_MM, **parameters)
+        if not runs:
+            echo(f"on the virtual Due, board model {run.model_id} (its default model), "
+                 "DAC latches driving the noise-free simulator:")
+        runs[name] = _report(name, run.targets, run.reached, folder / f"board_{name}.png", echo,
+                             f"virtual Due, model {run.model_id[:8]}")
+        runs[name]["model_id"] = run.model_id
+    return runs
