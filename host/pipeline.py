@@ -53,6 +53,11 @@ DEMO_TRAJECTORIES = {
 }
 
 
+def demo_targets(name):
+    """The host's points of a demo trajectory (the board generates the same from the parameters)."""
+    return trajectory.TRAJECTORIES[name](spacing=SPACING_MM, **DEMO_TRAJECTORIES[name])
+
+
 def drive_open_loop(model, robot, targets, integer_inputs=True):
     """Inverse model -> (rounded, clipped) inputs -> noise-free robot; returns inputs, reached, errors."""
     U = model.inverse(targets)
@@ -126,8 +131,8 @@ def run_demo(out_root="runs", quick=False, seed=0, n_jobs=-1, progress=True, ech
 
     results = {}
     echo(f"open loop, trained model {model_id} through the noise-free simulator:")
-    for name, parameters in DEMO_TRAJECTORIES.items():
-        targets = trajectory.TRAJECTORIES[name](spacing=SPACING_MM, **parameters)
+    for name in DEMO_TRAJECTORIES:
+        targets = demo_targets(name)
         _, reached, err = drive_open_loop(model, robot, targets)
         png = folder / f"trajectory_{name}.png"
         results[name] = _report(name, targets, reached, png, echo,

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from host.learn import LocalPolynomialKinematics
-from host.pipeline import DEMO_TRAJECTORIES, drive_open_loop
+from host.pipeline import demo_targets, drive_open_loop
 from host.plans import permutation_grid, uniform_random
 from host.sim import BHASegment, PneumaticModule, SimulatedTracker, sigma_for_fraction_within
 from host.study import mean_euclidean, run_study, split_indices
@@ -69,5 +69,5 @@ def test_module_open_loop_circle_and_figure_8_within_3_mm():
     est = LocalPolynomialKinematics(n_clusters=pick["clusters"], order=pick["order"],
                                     random_state=0).fit(U[train], S[train])
     for name in ("circle", "lemniscate"):
-        _, _, err = drive_open_loop(est, robot, DEMO_TRAJECTORIES[name]())
+        _, _, err = drive_open_loop(est, robot, demo_targets(name))
         assert err.mean() <= 3.0, name
