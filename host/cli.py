@@ -119,13 +119,21 @@ def _load_model(path):
     return est, metadata or {}
 
 
+def _read_for_model(path, columns, meta):
+    """Input or target columns of a CSV, checked against the counts the model was trained on."""
+    names, values = read_columns(path, columns)
+    expected = meta.get("input_names" if columns == "inputs" else "output_names")
+    if expected and len(names) != len(expected):
+        what = ("input columns, the model takes" if columns == "inputs"
+                else "target columns, the model gives")
+        raise CommandError(f"{path}: {len(names)} {what} {len(expected)}")
+    return values
+
+
 def cmd_fk(args):
     out = _out_path(args.out)
     est, meta = _load_model(args.model)
-    names, U = read_columns(args.inputs, "inputs")
-    expected = meta.get("input_names")
-    if expected and len(names) != len(expected):
-        raise CommandError(f"{args.inputs}: {len(names)} input columns, the model takes {len(expected)}")
+    U = _read_for_model(args.inputs, "inputs", meta)
     S = est.predict(U)
     write_columns(out, meta.get("output_names") or ["x", "y", "z"], S)
     print(f"wrote {len(S)} tip positions to {out}")
@@ -134,10 +142,7 @@ def cmd_fk(args):
 def cmd_ik(args):
     out = _out_path(args.out)
     est, meta = _load_model(args.model)
-    names, S = read_columns(args.targets, "outputs")
-    expected = meta.get("output_names")
-    if expected and len(names) != len(expected):
-        raise CommandError(f"{args.targets}: {len(names)} target columns, the model gives {len(expected)}")
+    S = _read_for_model(args.targets, "outputs", meta)
     U = est.inverse(S)
     integer = bool(meta.get("integer_inputs")) and not args.raw
     if integer:

@@ -96,6 +96,18 @@ class BoardTest : public ::testing::Test {
     return call(r);
   }
 
+  // True when the messages carry a fault_raised telemetry with this cause.
+  static bool raised(const std::vector<rig_BoardMessage>& messages, rig_FaultCause cause) {
+    for (const auto& m : messages) {
+      if (m.which_kind == rig_BoardMessage_telemetry_tag &&
+          m.kind.telemetry.which_event == rig_Telemetry_fault_raised_tag &&
+          m.kind.telemetry.event.fault_raised == cause) {
+        return true;
+      }
+    }
+    return false;
+  }
+
   std::vector<int> dac() const { return p.dac.outputs(); }
   std::vector<int> first3() const { auto o = dac(); return {o[0], o[1], o[2]}; }
 
@@ -257,15 +269,7 @@ TEST_F(BoardTest, EightBadFramesLatchAFaultUntilClearFault) {
   bad[1] ^= 0xFF;
   std::vector<uint8_t> burst;
   for (uint32_t i = 0; i < rig::kBadFramesToFault; ++i) burst.insert(burst.end(), bad.begin(), bad.end());
-  const auto messages = exchange(burst);
-  bool fault_telemetry = false;
-  for (const auto& m : messages) {
-    if (m.which_kind == rig_BoardMessage_telemetry_tag &&
-        m.kind.telemetry.which_event == rig_Telemetry_fault_raised_tag) {
-      fault_telemetry = m.kind.telemetry.event.fault_raised == rig_FaultCause_FAULT_BAD_FRAMES;
-    }
-  }
-  EXPECT_TRUE(fault_telemetry);
+  EXPECT_TRUE(raised(exchange(burst), rig_FaultCause_FAULT_BAD_FRAMES));
   EXPECT_EQ(first3(), (std::vector<int>{0, 0, 0}));
 
   EXPECT_EQ(set_digits({10, 10, 10}).error, rig_ErrorCode_ERR_FAULT);
@@ -509,15 +513,7 @@ TEST_F(BoardTest, EStopVentsAndLatchesUntilClearFault) {
   rig_Request estop = rig_Request_init_zero;
   estop.seq = ++seq;
   estop.which_body = rig_Request_estop_tag;
-  const auto messages = exchange(rig_test::request_frame(estop));
-  bool fault_telemetry = false;
-  for (const auto& m : messages) {
-    if (m.which_kind == rig_BoardMessage_telemetry_tag &&
-        m.kind.telemetry.which_event == rig_Telemetry_fault_raised_tag) {
-      fault_telemetry = m.kind.telemetry.event.fault_raised == rig_FaultCause_FAULT_ESTOP;
-    }
-  }
-  EXPECT_TRUE(fault_telemetry);
+  EXPECT_TRUE(raised(exchange(rig_test::request_frame(estop)), rig_FaultCause_FAULT_ESTOP));
   EXPECT_EQ(first3(), (std::vector<int>{0, 0, 0}));
   EXPECT_EQ(simple(rig_Request_get_status_tag).body.status.fault, rig_FaultCause_FAULT_ESTOP);
   EXPECT_EQ(set_digits({10, 10, 10}).error, rig_ErrorCode_ERR_FAULT);
