@@ -115,8 +115,10 @@ def test_version_1_file_is_still_read_with_its_id_and_predictions():
                                   "refine": False, "quantize": False, "refine_iterations": 2}
     assert np.array_equal(model.predict(np.array(metadata["probe_inputs"])),
                           np.array(metadata["probe_predictions"]))
-    assert np.array_equal(model.inverse(np.array(metadata["probe_targets"])),
-                          np.array(metadata["probe_inverse"]))
+    # The inverse is iterative float64 (LAPACK underneath): its last bits follow the numpy and
+    # BLAS build, not the file, so it is compared to well below a micro-digit.
+    np.testing.assert_allclose(model.inverse(np.array(metadata["probe_targets"])),
+                               np.array(metadata["probe_inverse"]), rtol=0, atol=1e-9)
     assert model.k_min_ == document["model"]["k_min"] and model.ik_order_ == 3
     assert model_id_of(document["model"]) == document["model_id"] == "4ee878dd3e360557d5ba564d1becf239"
 
