@@ -31,6 +31,10 @@ static_assert(int(Shape::kLemniscate) == rig_TrajectoryShape_TRAJECTORY_LEMNISCA
               "rig::Shape must match rig.TrajectoryShape");
 static_assert(sizeof(rig_ModelChunk{}.data.bytes) == kFlashPageSize,
               "a model chunk is one flash page (rig.options)");
+// Every request and every board message fits one frame's payload: nanopb's generated bounds
+// (from rig.options) against the framing's buffers, so growing a message cannot overflow them.
+static_assert(rig_Request_size <= kMaxPayload, "a Request no longer fits kMaxPayload");
+static_assert(rig_BoardMessage_size <= kMaxPayload, "a BoardMessage no longer fits kMaxPayload");
 
 void copy_string(char* out, size_t capacity, const char* text) {
   size_t i = 0;
