@@ -1,5 +1,10 @@
 // The virtual Due: the real rig::Board main loop behind a pseudo-terminal, with the DAC latches
 // published over UDP. Usage and semantics: firmware/sim/README.md.
+#include <fcntl.h>
+#include <poll.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
@@ -25,11 +30,13 @@ struct Options {
   std::string board_id = "virtual-due";
   double max_runtime_s = 0.0;  // 0: run until a signal
   bool watchdog_reset = false;
+  int parent_pipe_fd = -1;  // -1: no parent watched
 };
 
 const char kUsage[] =
     "usage: virtual_due [--dac-udp PORT] [--time-scale K] [--store PATH] [--board-id ID]\n"
     "                   [--estop-file PATH] [--max-runtime-s S] [--watchdog-reset]\n"
+    "                   [--parent-pipe FD]\n"
     "Runs the rig firmware core on a pseudo-terminal; prints 'pty <path>' once it is ready.\n"
     "  --dac-udp PORT     send 'latch <board_ms> <c0>..<c7>' to 127.0.0.1:PORT on every LDAC\n"
     "  --time-scale K     board clock runs K times real time (default 1)\n"
@@ -38,7 +45,9 @@ const char kUsage[] =
     "  --board-id ID      Info.board_id, at most 15 characters (default virtual-due)\n"
     "  --estop-file PATH  hardware e-stop input: active while PATH exists (default: none wired)\n"
     "  --max-runtime-s S  vent and exit 0 after S real seconds (default: never)\n"
-    "  --watchdog-reset   boot as after a watchdog reset (latched FAULT_WATCHDOG)\n";
+    "  --watchdog-reset   boot as after a watchdog reset (latched FAULT_WATCHDOG)\n"
+    "  --parent-pipe FD   the read end of a pipe whose write end only the parent holds: vent\n"
+    "                     and exit 0 when it reads end of file (the parent died)\n";
 
 bool parse_number(const char* text, double* value) {
   char* end = nullptr;
@@ -59,7 +68,8 @@ int parse(int argc, char** argv, Options* options) {
       continue;
     }
     const bool known = flag == "--dac-udp" || flag == "--time-scale" || flag == "--store" ||
-                       flag == "--board-id" || flag == "--max-runtime-s" || flag == "--estop-file";
+                       flag == "--board-id" || flag == "--max-runtime-s" || flag == "--estop-file" ||
+                       flag == "--parent-pipe";
     if (!known) {
       std::fprintf(stderr, "virtual_due: unknown option '%s'\n%s", flag.c_str(), kUsage);
       return 2;
@@ -101,9 +111,31 @@ int parse(int argc, char** argv, Options* options) {
         return 2;
       }
       options->max_runtime_s = number;
+    } else if (flag == "--parent-pipe") {
+      if (!parse_number(value, &number) || number < 0 || number > 65535 ||
+          number != static_cast<int>(number) || ::fcntl(static_cast<int>(number), F_GETFD) < 0) {
+        std::fprintf(stderr, "virtual_due: --parent-pipe: '%s' is not an open file descriptor\n",
+                     value);
+        return 2;
+      }
+      options->parent_pipe_fd = static_cast<int>(number);
     }
   }
   return 0;
+}
+
+// True once the parent is gone: its end of the pipe closed (end of file, or a hang-up). The
+// pipe, not PR_SET_PDEATHSIG, because the kernel closes a dead process's descriptors whichever
+// thread started us, while the death signal fires when that *thread* exits. Anything the parent
+// writes is read and ignored.
+bool parent_gone(int fd) {
+  if (fd < 0) return false;
+  pollfd watched{fd, POLLIN, 0};
+  if (::poll(&watched, 1, 0) <= 0) return false;
+  if (watched.revents & (POLLHUP | POLLERR | POLLNVAL)) return true;
+  char ignored[64];
+  const ssize_t got = ::read(fd, ignored, sizeof ignored);
+  return got == 0 || (got < 0 && errno != EAGAIN && errno != EINTR);
 }
 
 }  // namespace
@@ -142,7 +174,7 @@ int main(int argc, char** argv) {
   std::fflush(stdout);
 
   const auto started = std::chrono::steady_clock::now();
-  while (!stop_requested) {
+  while (!stop_requested && !parent_gone(options.parent_pipe_fd)) {
     board.poll();
     if (options.max_runtime_s > 0) {
       const std::chrono::duration<double> ran = std::chrono::steady_clock::now() - started;

@@ -2,6 +2,7 @@
 
 #include <arpa/inet.h>
 #include <fcntl.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
@@ -62,9 +63,19 @@ bool FileFlash::open(std::string* error) {
     open_ = true;
     return true;
   }
-  fd_ = ::open(path_.c_str(), O_RDWR | O_CREAT, 0644);
+  fd_ = ::open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
   if (fd_ < 0) {
     *error = "--store " + path_ + ": " + std::strerror(errno);
+    return false;
+  }
+  // One board per flash: a second virtual Due on the same file would overwrite the first one's
+  // pages behind its back. The lock goes with the process (and with this file description).
+  if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+    *error = "--store " + path_ + ": " +
+             (errno == EWOULDBLOCK ? std::string("in use by another virtual Due (one board per flash file)")
+                                   : std::string("cannot lock: ") + std::strerror(errno));
+    ::close(fd_);
+    fd_ = -1;
     return false;
   }
   struct stat info {};

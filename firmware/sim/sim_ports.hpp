@@ -68,8 +68,9 @@ class FileFlash final : public rig::Flash {
   FileFlash(const FileFlash&) = delete;
   FileFlash& operator=(const FileFlash&) = delete;
 
-  // Opens (or creates, erased to 0xFF) the file; false with *error set when it cannot, or when
-  // it is not a flash image of the right size.
+  // Opens (or creates, erased to 0xFF) the file and locks it (flock, exclusive); false with
+  // *error set when it cannot, when another FileFlash holds it, or when it is not a flash image
+  // of the right size.
   bool open(std::string* error);
 
   size_t page_count() const override { return open_ ? rig::kStorePages : 0; }

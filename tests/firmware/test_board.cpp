@@ -134,7 +134,7 @@ TEST_F(BoardTest, InfoReportsBoardAndModel) {
   const rig_Response r = simple(rig_Request_get_info_tag);
   EXPECT_EQ(r.error, rig_ErrorCode_OK);
   ASSERT_EQ(r.which_body, rig_Response_info_tag);
-  EXPECT_EQ(r.body.info.protocol_version, 1u);
+  EXPECT_EQ(r.body.info.protocol_version, 2u);
   EXPECT_STREQ(r.body.info.board_id, "due");
   EXPECT_EQ(r.body.info.channel_count, 3u);
   ASSERT_EQ(r.body.info.max_digit_count, 3);

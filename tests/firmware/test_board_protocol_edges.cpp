@@ -2,7 +2,8 @@
 // for seq 0, requests without a body, unknown fields, a 0 limit, play while playing, the append
 // rules, frames glued onto garbage, what nanopb refuses that protobuf-python would parse, the
 // order of link-loss and fault telemetry, partial frames, the wrapping clock, several writers on
-// one link, an e-stop held at boot and a power cut while a boot trajectory is saved. Each test
+// one link, an e-stop held at boot, a power cut while a boot trajectory is saved, and the
+// link-timeout lease (protocol 2). Each test
 // speaks raw bytes where the case is about bytes, so what it proves is what a client sees.
 #include <gtest/gtest.h>
 
@@ -103,6 +104,15 @@ class EdgeTest : public ::testing::Test {
     r.body.set_limits.max_digit_count = static_cast<pb_size_t>(max_digit.size());
     for (size_t i = 0; i < max_digit.size(); ++i) r.body.set_limits.max_digit[i] = max_digit[i];
     r.body.set_limits.link_timeout_ms = link_timeout_ms;
+    return call(r);
+  }
+  // SetLimits with only the lease fields (protocol 2).
+  rig_Response lease(uint32_t lease_ms, bool end = false, uint32_t configured_ms = 0) {
+    rig_Request r = rig_Request_init_zero;
+    r.which_body = rig_Request_set_limits_tag;
+    r.body.set_limits.link_timeout_lease_ms = lease_ms;
+    r.body.set_limits.end_link_timeout_lease = end;
+    r.body.set_limits.link_timeout_ms = configured_ms;
     return call(r);
   }
   rig_Response set_target(float x, float y, float z) {
@@ -735,6 +745,114 @@ TEST_F(EdgeTest, APowerCutWhileSavingABootTrajectoryNeverLeavesATornOne) {
   EXPECT_FALSE(info().has_boot_trajectory);
   EXPECT_EQ(status().point_count, 0u);  // neither the old list nor a mix of the two
   EXPECT_EQ(p.dac.outputs(), std::vector<int>(8, 0));
+}
+
+// ------------------------------------------------------------------ the link-timeout lease
+
+TEST_F(EdgeTest, ALeaseIsTheTimeoutInForceUntilTheFirstLinkLossThenTheConfiguredOneReturns) {
+  const rig_Info leased = lease(10000).body.info;
+  EXPECT_EQ(leased.link_timeout_ms, 10000u);
+  EXPECT_EQ(leased.configured_link_timeout_ms, rig::kDefaultLinkTimeoutMs);
+  EXPECT_TRUE(leased.link_timeout_leased);
+  set_digits({20, 20, 20});
+  EXPECT_TRUE(events(run_for(9999)).empty());  // the default 2000 ms passed long ago
+  EXPECT_EQ(events(run_for(2)), (std::vector<pb_size_t>{rig_Telemetry_link_lost_tag}));
+  EXPECT_EQ(first3(), (std::vector<int>{0, 0, 0}));
+  const rig_Status after = status();
+  EXPECT_FALSE(after.link_timeout_leased);
+  EXPECT_EQ(after.link_timeout_ms, rig::kDefaultLinkTimeoutMs);
+  EXPECT_EQ(after.lease_end, rig_LeaseEnd_LEASE_END_LINK_LOSS);
+  // The next host is back on the configured timeout.
+  set_digits({20, 20, 20});
+  EXPECT_EQ(events(run_for(2001)), (std::vector<pb_size_t>{rig_Telemetry_link_lost_tag}));
+}
+
+TEST_F(EdgeTest, TheHostEndsALeaseAndANewOneReplacesTheOneInForce) {
+  lease(10000);
+  EXPECT_EQ(lease(20000).body.info.link_timeout_ms, 20000u);  // replaced, not ended
+  EXPECT_EQ(status().lease_end, rig_LeaseEnd_LEASE_END_NONE);
+  const rig_Info ended = lease(0, true).body.info;
+  EXPECT_FALSE(ended.link_timeout_leased);
+  EXPECT_EQ(ended.link_timeout_ms, rig::kDefaultLinkTimeoutMs);
+  EXPECT_EQ(status().lease_end, rig_LeaseEnd_LEASE_END_HOST);
+  EXPECT_EQ(lease(0, true).error, rig_ErrorCode_OK);  // no lease: nothing to end, no error
+  EXPECT_EQ(status().lease_end, rig_LeaseEnd_LEASE_END_HOST);
+}
+
+TEST_F(EdgeTest, TheConfiguredTimeoutChangesUnderALeaseAndReturnsWhenItEnds) {
+  lease(10000, false, 3000);  // both in one request: configured 3000, leased 10000
+  rig_Status s = status();
+  EXPECT_EQ(s.link_timeout_ms, 10000u);
+  EXPECT_EQ(s.configured_link_timeout_ms, 3000u);
+  set_limits({}, 4000);  // a plain link_timeout_ms sets the configured one, the lease stays
+  s = status();
+  EXPECT_EQ(s.link_timeout_ms, 10000u);
+  EXPECT_EQ(s.configured_link_timeout_ms, 4000u);
+  lease(0, true);
+  EXPECT_EQ(status().link_timeout_ms, 4000u);
+}
+
+TEST_F(EdgeTest, ABadLeaseIsInvalidAndChangesNothing) {
+  lease(10000);
+  for (const uint32_t bad : {rig::kMinLinkTimeoutMs - 1, rig::kMaxLinkTimeoutMs + 1}) {
+    EXPECT_EQ(lease(bad).error, rig_ErrorCode_ERR_INVALID) << bad;
+  }
+  EXPECT_EQ(lease(5000, true).error, rig_ErrorCode_ERR_INVALID);  // take and end at once
+  const rig_Status s = status();
+  EXPECT_TRUE(s.link_timeout_leased);
+  EXPECT_EQ(s.link_timeout_ms, 10000u);
+  EXPECT_EQ(s.lease_end, rig_LeaseEnd_LEASE_END_NONE);
+}
+
+TEST_F(EdgeTest, TheEndOfAStandalonePlaybackEndsTheLeaseItRanUnder) {
+  lease(10000);
+  ASSERT_EQ(load({points(2, 10), false, 1000, 0, true}).error, rig_ErrorCode_OK);
+  simple(rig_Request_play_tag);
+  run_for(1000);
+  EXPECT_TRUE(status().link_timeout_leased);  // playing: the lease holds
+  EXPECT_EQ(events(run_for(1000)), (std::vector<pb_size_t>{rig_Telemetry_playback_tag}));  // done
+  rig_Status s = status();
+  EXPECT_FALSE(s.link_timeout_leased);
+  EXPECT_EQ(s.lease_end, rig_LeaseEnd_LEASE_END_PLAYBACK);
+  EXPECT_EQ(s.link_timeout_ms, rig::kDefaultLinkTimeoutMs);
+  // A host killed during the playback: the configured timeout counts from its end.
+  EXPECT_TRUE(events(run_for(2000)).empty());
+  EXPECT_EQ(events(run_for(1)), (std::vector<pb_size_t>{rig_Telemetry_link_lost_tag}));
+
+  // Taken during a standalone playback, stopped by stop, vent or an e-stop: ended as well.
+  for (const pb_size_t stopper : {rig_Request_stop_tag, rig_Request_vent_tag, rig_Request_estop_tag}) {
+    simple(rig_Request_clear_fault_tag);
+    simple(rig_Request_play_tag);
+    lease(10000);
+    simple(stopper);
+    s = status();
+    EXPECT_FALSE(s.link_timeout_leased) << stopper;
+    EXPECT_EQ(s.lease_end, rig_LeaseEnd_LEASE_END_PLAYBACK) << stopper;
+  }
+}
+
+TEST_F(EdgeTest, AHostedPlaybackOrAPauseDoesNotEndALease) {
+  simple(rig_Request_clear_fault_tag);
+  lease(10000);
+  ASSERT_EQ(load({points(2, 10), false, 100}).error, rig_ErrorCode_OK);  // hosted
+  simple(rig_Request_play_tag);
+  run_for(250);  // done
+  EXPECT_EQ(status().playback, rig_PlaybackState_PLAYBACK_DONE);
+  EXPECT_TRUE(status().link_timeout_leased);
+  ASSERT_EQ(load({points(2, 10), false, 1000, 0, true}).error, rig_ErrorCode_OK);
+  simple(rig_Request_play_tag);
+  simple(rig_Request_pause_tag);
+  EXPECT_TRUE(status().link_timeout_leased);
+}
+
+TEST_F(EdgeTest, AResetEndsALease) {
+  lease(10000);
+  start();
+  const rig_Info fresh = info();
+  EXPECT_FALSE(fresh.link_timeout_leased);
+  EXPECT_EQ(fresh.link_timeout_ms, rig::kDefaultLinkTimeoutMs);
+  EXPECT_EQ(fresh.configured_link_timeout_ms, rig::kDefaultLinkTimeoutMs);
+  EXPECT_EQ(status().lease_end, rig_LeaseEnd_LEASE_END_NONE);
 }
 
 }  // namespace

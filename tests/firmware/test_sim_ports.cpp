@@ -76,21 +76,40 @@ TEST(FileFlash, CreatesAnErasedImageAndKeepsPagesAcrossReopening) {
   uint8_t page[rig::kFlashPageSize];
   for (size_t i = 0; i < sizeof page; ++i) page[i] = static_cast<uint8_t>(i * 7);
   {
-    static sim::FileFlash flash(path);
+    auto flash = std::make_unique<sim::FileFlash>(path);  // 256 KB: not on the stack
     std::string error;
-    ASSERT_TRUE(flash.open(&error)) << error;
-    ASSERT_EQ(flash.page_count(), rig::kStorePages);
-    EXPECT_EQ(flash.data()[0], 0xFF);
-    EXPECT_EQ(flash.data()[rig::kStorePages * rig::kFlashPageSize - 1], 0xFF);
-    ASSERT_TRUE(flash.write_page(700, page));
-    EXPECT_EQ(std::memcmp(flash.data() + 700 * rig::kFlashPageSize, page, sizeof page), 0);
-    EXPECT_FALSE(flash.write_page(rig::kStorePages, page));
+    ASSERT_TRUE(flash->open(&error)) << error;
+    ASSERT_EQ(flash->page_count(), rig::kStorePages);
+    EXPECT_EQ(flash->data()[0], 0xFF);
+    EXPECT_EQ(flash->data()[rig::kStorePages * rig::kFlashPageSize - 1], 0xFF);
+    ASSERT_TRUE(flash->write_page(700, page));
+    EXPECT_EQ(std::memcmp(flash->data() + 700 * rig::kFlashPageSize, page, sizeof page), 0);
+    EXPECT_FALSE(flash->write_page(rig::kStorePages, page));
   }
-  static sim::FileFlash reopened(path);  // a new process on the same file
+  auto reopened = std::make_unique<sim::FileFlash>(path);  // a new process on the same file
   std::string error;
-  ASSERT_TRUE(reopened.open(&error)) << error;
-  EXPECT_EQ(std::memcmp(reopened.data() + 700 * rig::kFlashPageSize, page, sizeof page), 0);
-  EXPECT_EQ(reopened.data()[699 * rig::kFlashPageSize], 0xFF);
+  ASSERT_TRUE(reopened->open(&error)) << error;
+  EXPECT_EQ(std::memcmp(reopened->data() + 700 * rig::kFlashPageSize, page, sizeof page), 0);
+  EXPECT_EQ(reopened->data()[699 * rig::kFlashPageSize], 0xFF);
+  std::remove(path);
+}
+
+TEST(FileFlash, OneBoardAtATimeOwnsAFlashFile) {
+  char path[] = "/tmp/rig_flash_XXXXXX";
+  const int fd = ::mkstemp(path);
+  ASSERT_GE(fd, 0);
+  ::close(fd);
+  std::string error;
+  auto first = std::make_unique<sim::FileFlash>(path);
+  ASSERT_TRUE(first->open(&error)) << error;
+  auto second = std::make_unique<sim::FileFlash>(path);
+  EXPECT_FALSE(second->open(&error));
+  EXPECT_NE(error.find("in use by another virtual Due"), std::string::npos) << error;
+  EXPECT_EQ(second->page_count(), 0u);
+  first.reset();  // the first board is gone: its lock with it
+  auto third = std::make_unique<sim::FileFlash>(path);
+  error.clear();
+  EXPECT_TRUE(third->open(&error)) << error;
   std::remove(path);
 }
 

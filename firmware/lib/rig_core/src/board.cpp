@@ -25,6 +25,10 @@ static_assert(int(ModelOrigin::kCompiledIn) == rig_ModelOrigin_MODEL_COMPILED_IN
 static_assert(int(Fault::kEstop) == rig_FaultCause_FAULT_ESTOP &&
                   int(Fault::kWatchdog) == rig_FaultCause_FAULT_WATCHDOG,
               "rig::Fault must match rig.FaultCause");
+static_assert(int(LeaseEnd::kHost) == rig_LeaseEnd_LEASE_END_HOST &&
+                  int(LeaseEnd::kLinkLoss) == rig_LeaseEnd_LEASE_END_LINK_LOSS &&
+                  int(LeaseEnd::kPlaybackEnd) == rig_LeaseEnd_LEASE_END_PLAYBACK,
+              "rig::LeaseEnd must match rig.LeaseEnd");
 static_assert(int(PlaybackState::kDone) == rig_PlaybackState_PLAYBACK_DONE,
               "rig::PlaybackState must match rig.PlaybackState");
 static_assert(int(Shape::kLemniscate) == rig_TrajectoryShape_TRAJECTORY_LEMNISCATE,
@@ -359,14 +363,22 @@ rig_ErrorCode Board::on_set_limits(const rig_SetLimits& request) {
   for (pb_size_t i = 0; i < request.max_digit_count; ++i) {
     if (request.max_digit[i] > 255) return rig_ErrorCode_ERR_INVALID;
   }
-  if (request.link_timeout_ms != 0 && (request.link_timeout_ms < kMinLinkTimeoutMs ||
-                                       request.link_timeout_ms > kMaxLinkTimeoutMs)) {
+  const auto timeout_invalid = [](uint32_t ms) {
+    return ms != 0 && (ms < kMinLinkTimeoutMs || ms > kMaxLinkTimeoutMs);
+  };
+  if (timeout_invalid(request.link_timeout_ms) || timeout_invalid(request.link_timeout_lease_ms)) {
+    return rig_ErrorCode_ERR_INVALID;
+  }
+  // Taking a lease and ending it in one request says two opposite things.
+  if (request.link_timeout_lease_ms != 0 && request.end_link_timeout_lease) {
     return rig_ErrorCode_ERR_INVALID;
   }
   for (pb_size_t i = 0; i < request.max_digit_count; ++i) {
     safety_.set_max_digit(uint8_t(i), uint8_t(request.max_digit[i]));
   }
   if (request.link_timeout_ms != 0) safety_.set_link_timeout_ms(request.link_timeout_ms);
+  if (request.end_link_timeout_lease) safety_.end_lease(LeaseEnd::kHost);
+  if (request.link_timeout_lease_ms != 0) safety_.lease_link_timeout(request.link_timeout_lease_ms);
   return rig_ErrorCode_OK;
 }
 
@@ -578,6 +590,9 @@ void Board::command_point(uint32_t now) {
 void Board::finish_playback(PlaybackState state) {
   if (state == PlaybackState::kIdle) player_.stop();
   safety_.vent();
+  // A lease held while a standalone playback ran was taken for that playback (a host that
+  // raised the timeout, then went away while the board played on, cannot end it itself).
+  if (player_.standalone()) safety_.end_lease(LeaseEnd::kPlaybackEnd);
   rig_Telemetry telemetry = rig_Telemetry_init_zero;
   telemetry.which_event = rig_Telemetry_playback_tag;
   telemetry.event.playback = static_cast<rig_PlaybackState>(player_.state());
@@ -592,6 +607,8 @@ void Board::fill_info(rig_Info* info) const {
   info->max_digit_count = safety_.channel_count();
   for (uint8_t c = 0; c < safety_.channel_count(); ++c) info->max_digit[c] = safety_.max_digits()[c];
   info->link_timeout_ms = safety_.link_timeout_ms();
+  info->configured_link_timeout_ms = safety_.configured_link_timeout_ms();
+  info->link_timeout_leased = safety_.leased();
   info->model_origin = static_cast<rig_ModelOrigin>(origin_);
   if (model_.loaded()) {
     const ModelTables& t = model_.tables();
@@ -639,6 +656,10 @@ void Board::fill_status(rig_Status* status, uint32_t now) const {
   status->standalone = play_settings_.standalone && trajectory_.loaded();
   status->dropped_frames = dropped_tx_frames_;
   status->estop_input = estop_active_;
+  status->link_timeout_ms = safety_.link_timeout_ms();
+  status->configured_link_timeout_ms = safety_.configured_link_timeout_ms();
+  status->link_timeout_leased = safety_.leased();
+  status->lease_end = static_cast<rig_LeaseEnd>(safety_.lease_end());
 }
 
 void Board::fill_digits(rig_DigitsApplied* digits, bool clamped) const {

@@ -52,10 +52,11 @@ bool SafetySupervisor::check_link(uint32_t now_ms, bool exempt) {
     last_activity_ms_ = now_ms;  // the timeout restarts when standalone playback ends
     return false;
   }
-  if (!link_active_ || now_ms - last_activity_ms_ <= link_timeout_ms_) return false;
+  if (!link_active_ || now_ms - last_activity_ms_ <= link_timeout_ms()) return false;
   link_active_ = false;
   link_lost_ = true;
   vent();
+  end_lease(LeaseEnd::kLinkLoss);  // the next host starts from the configured timeout
   return true;
 }
 

@@ -7,7 +7,7 @@
 
 namespace rig {
 
-constexpr uint32_t kProtocolVersion = 1;
+constexpr uint32_t kProtocolVersion = 2;
 constexpr const char* kFirmwareVersion = "0.1.0";
 
 // Channels: a channel is one pressure regulator; the channel map sends it to a DAC output.

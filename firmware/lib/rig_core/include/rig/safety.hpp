@@ -1,6 +1,7 @@
 // The safety supervisor: decides on the board, never trusting the host, what may reach the
-// valves. Per-channel maximum digits (clamping), link-loss venting, and a latched fault state
-// that only ClearFault leaves. It holds the current outputs and is the only writer of the DAC.
+// valves. Per-channel maximum digits (clamping), link-loss venting (with a link-timeout lease
+// that ends by itself), and a latched fault state that only ClearFault leaves. It holds the
+// current outputs and is the only writer of the DAC.
 #pragma once
 
 #include <cstdint>
@@ -12,6 +13,9 @@ namespace rig {
 
 enum class Fault : uint8_t { kNone = 0, kEstop = 1, kBadFrames = 2, kWatchdog = 3 };
 
+// How a link-timeout lease ended (rig.LeaseEnd).
+enum class LeaseEnd : uint8_t { kNone = 0, kHost = 1, kLinkLoss = 2, kPlaybackEnd = 3 };
+
 class SafetySupervisor {
  public:
   SafetySupervisor(Tlc5628& dac, uint8_t channel_count);
@@ -22,7 +26,9 @@ class SafetySupervisor {
   uint8_t channel_count() const { return channel_count_; }
   const uint8_t* outputs() const { return outputs_; }
   const uint8_t* max_digits() const { return max_digit_; }
-  uint32_t link_timeout_ms() const { return link_timeout_ms_; }
+  // The link timeout in force: a lease's while one is held, else the configured one.
+  uint32_t link_timeout_ms() const { return leased_ ? lease_ms_ : configured_timeout_ms_; }
+  uint32_t configured_link_timeout_ms() const { return configured_timeout_ms_; }
 
   // Clamps each requested digit (channel_count of them) to its limit, writes the DAC with one
   // LDAC pulse and returns true when any value was clamped. Callers check faulted() first.
@@ -31,11 +37,26 @@ class SafetySupervisor {
 
   // A lower limit re-applies the current outputs so nothing stays above it.
   void set_max_digit(uint8_t channel, uint8_t max_digit);
-  void set_link_timeout_ms(uint32_t timeout_ms) { link_timeout_ms_ = timeout_ms; }
+  void set_link_timeout_ms(uint32_t timeout_ms) { configured_timeout_ms_ = timeout_ms; }
+
+  // A lease: a link timeout for one run, in force until end_lease(), which the board calls by
+  // itself at the first link loss (check_link) and at the end of a standalone playback. A new
+  // lease replaces the one in force. RAM only: a reset ends it too.
+  void lease_link_timeout(uint32_t timeout_ms) {
+    lease_ms_ = timeout_ms;
+    leased_ = true;
+  }
+  void end_lease(LeaseEnd why) {
+    if (!leased_) return;
+    leased_ = false;
+    lease_end_ = why;
+  }
+  bool leased() const { return leased_; }
+  LeaseEnd lease_end() const { return lease_end_; }  // of the last lease that ended
 
   // Link supervision: any valid frame is activity. Returns true once when the host has been
-  // silent longer than the timeout while the link was active (then the outputs are vented);
-  // `exempt` (standalone playback) suspends the check.
+  // silent longer than the timeout while the link was active (then the outputs are vented and
+  // a lease ends); `exempt` (standalone playback) suspends the check.
   void note_link_activity(uint32_t now_ms);
   bool check_link(uint32_t now_ms, bool exempt);
   bool link_lost() const { return link_lost_; }
@@ -57,7 +78,10 @@ class SafetySupervisor {
   uint8_t channel_count_;
   uint8_t outputs_[kMaxChannels] = {};
   uint8_t max_digit_[kMaxChannels] = {};
-  uint32_t link_timeout_ms_ = kDefaultLinkTimeoutMs;
+  uint32_t configured_timeout_ms_ = kDefaultLinkTimeoutMs;
+  uint32_t lease_ms_ = 0;
+  bool leased_ = false;
+  LeaseEnd lease_end_ = LeaseEnd::kNone;
   uint32_t last_activity_ms_ = 0;
   bool link_active_ = false;
   bool link_lost_ = false;
