@@ -22,7 +22,6 @@ from host.data import Dataset, input_names, output_names, save_dataset
 from host.learn import LocalPolynomialKinematics
 from host.model_file import file_sha256, save_model
 from host.plans import permutation_grid
-from host.rig.link_timeout import link_timeout_for
 from host.sim import PneumaticModule, SimulatedTracker, digit_span_to_pa
 from host.study import markdown_table, run_study, split_indices, write_outputs
 
@@ -46,8 +45,8 @@ QUICK = DemoConfig(levels=10, noise_sigma_mm=0.7, clusters=(1, 2), orders=(2, 3)
 # judged by the polynomial of the region it lands in, then quantisation-aware digits (about
 # 140,000 Cortex-M3 instructions); the host's streamed inverse uses the same model in full.
 BOARD_OPTIONS = dict(n_candidates=2, refine=True, quantize=True, refine_iterations=2)
-# The virtual Due's clock runs 50 times real time (a 5 s dwell in 0.1 s); its link timeout is
-# raised to last a quarter second of real time (host.rig.link_timeout), as host play does.
+# The virtual Due's clock runs 50 times real time (a 5 s dwell in 0.1 s); the link timeout is
+# leased to last a quarter second of real time (host.rig.link_timeout), as host play does.
 TIME_SCALE = 50.0
 
 # Inside the simulated module's workspace (rest tip at z = -150 mm, full elongation z = -228 mm);
@@ -79,9 +78,10 @@ def run_demo(out_root="runs", quick=False, seed=0, n_jobs=-1, progress=True, ech
     """Run the demo; returns the run summary dict (also written to run.json)."""
     from host.board_model import build_image
     from host.board_model.c_source import write_c_source
-    from host.playback import PointsFile, Trajectory, play_standalone, play_streamed, plot_played, \
-        report_markdown, summarize
+    from host.playback import PlaybackProgress, PointsFile, Trajectory, play_standalone, \
+        play_streamed, plot_played, report_markdown, summarize
     from host.rig.client import RigClient
+    from host.rig.valve_session import valve_session
     from host.runs import timestamped_folder, versions
     from host.simulated_rig import SimulatedRig
 
@@ -132,9 +132,9 @@ def run_demo(out_root="runs", quick=False, seed=0, n_jobs=-1, progress=True, ech
     with SimulatedRig(robot.tip, robot_name="host.sim.module:PneumaticModule",
                       noise_mm=config.noise_sigma_mm, time_scale=TIME_SCALE, seed=seed,
                       binary=binary) as rig, \
-            RigClient(rig.port, time_scale=TIME_SCALE, heartbeat=True) as client:
-        link_timeout_ms = link_timeout_for(client.info().link_timeout_ms, TIME_SCALE)
-        client.set_limits(link_timeout_ms=link_timeout_ms)
+            RigClient(rig.port, time_scale=TIME_SCALE, heartbeat=True) as client, \
+            valve_session(client, "host demo", time_scale=TIME_SCALE) as valves:
+        link_timeout_ms = valves.lease_ms or valves.configured_ms
         info = client.upload_model(image.data, image.model_id)
         echo(f"uploaded to the virtual Due ({info.board_id}, firmware {info.firmware_version}): "
              f"it runs model {info.model_id.hex()}")
@@ -143,14 +143,18 @@ def run_demo(out_root="runs", quick=False, seed=0, n_jobs=-1, progress=True, ech
         try:
             for path in trajectories:
                 played[path.name] = {}
-                played[path.name]["standalone"] = play_standalone(
-                    client, rig.tracker, path, config.dwell_ms, TIME_SCALE, points_file)
+                with PlaybackProgress(path, "standalone", disable=not progress) as bar, \
+                        valves.standalone():
+                    played[path.name]["standalone"] = play_standalone(
+                        client, rig.tracker, path, config.dwell_ms, TIME_SCALE, points_file,
+                        on_point=bar)
                 inputs, clusters = model.inverse(path.targets, return_cluster=True)
                 digits = np.clip(np.round(inputs), 0, limits).astype(int)
                 predicted = np.linalg.norm(model.predict(digits) - path.targets, axis=1)
-                played[path.name]["streamed"] = play_streamed(
-                    client, rig.tracker, path, digits, config.dwell_ms, TIME_SCALE, clusters,
-                    predicted, points_file=points_file)
+                with PlaybackProgress(path, "streamed", disable=not progress) as bar:
+                    played[path.name]["streamed"] = play_streamed(
+                        client, rig.tracker, path, digits, config.dwell_ms, TIME_SCALE, clusters,
+                        predicted, points_file=points_file, on_point=bar)
                 for mode, points in played[path.name].items():
                     results[(path.name, mode)] = summarize(points)
         finally:

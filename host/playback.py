@@ -5,15 +5,21 @@ Two ways to play, the same measurement:
 * standalone: the trajectory goes to the board (LoadTrajectory), the board generates the points
   (eq. 4.3-4.5) or takes the waypoints, inverts each with its on-board model and holds it for
   the dwell; the host follows the `point_reached` telemetry. The board does not need the host:
-  if the host goes away the board plays on to the end.
+  if the host vanishes (kill -9, an unplugged PC, SIGHUP: the terminal went away) the board
+  plays on to the end. An explicit stop (Ctrl-C, SIGTERM, `host estop` or `host vent` from
+  another terminal) stops it and vents: the CLI runs playback inside
+  `host.rig.valve_session.valve_session`, which holds that rule for every command that moves
+  valves (`host play --detach` leaves a standalone playback running on purpose).
 * streamed: the host inverts every target with the full model (any order, tree or minimum-error
   selection) and sends the digits (SetDigits), holding each for the dwell; the client's
-  heartbeat keeps the link alive through long dwells.
+  heartbeat keeps the link alive through long dwells, and the board vents at its link timeout
+  if the host vanishes.
 
 After each point's dwell, i.e. at its settled end (the last `settle_fraction` of it), the
 tracker is read and its valid readings averaged: that steady tip is the point's measured
 position. Every point is written to points.csv as soon as it is measured (flushed), so a run
-that stops keeps the points measured so far.
+that stops keeps the points measured so far; `on_point(point)` is called after each (the CLI's
+progress bar). A fault or a link loss the board reports stops the playback with BoardStopped.
 """
 from __future__ import annotations
 
@@ -26,11 +32,13 @@ from pathlib import Path
 import numpy as np
 
 from host.rig import rig_pb2
+from host.rig.errors import BoardStopped
 
 SETTLE_FRACTION = 0.2   # the tracker is read over a fifth of each dwell, at its settled end,
 MARGIN_FRACTION = 0.1   # stopping a tenth of the dwell (at least 5 ms real) before the next
 MIN_MARGIN_S = 0.005    # point: host and board clocks agree only to the link's latency
 MODES = ("standalone", "streamed")
+MIN_TELEMETRY_WAIT_S = 30.0  # a standalone point's telemetry is awaited this long, or 3 dwells
 
 
 @dataclass
@@ -130,10 +138,9 @@ class Trajectory:
     parameters: dict = field(default_factory=dict)  # LoadTrajectory keywords for a shape
 
 
-def play_standalone(client, tracker, trajectory: Trajectory, dwell_ms: int, time_scale: float,
-                    points_file: PointsFile | None = None, settle_fraction=SETTLE_FRACTION,
-                    timeout_s: float = 30.0) -> list[MeasuredPoint]:
-    """Load the trajectory on the board, play it standalone, measure every point."""
+def load_standalone(client, trajectory: Trajectory, dwell_ms: int):
+    """Load the trajectory on the board to play standalone; the board's Status (the point count
+    checked against the host's)."""
     if trajectory.shape == "waypoints":
         status = client.load_trajectory("waypoints", waypoints=trajectory.targets, dwell_ms=dwell_ms,
                                         standalone=True)
@@ -141,10 +148,21 @@ def play_standalone(client, tracker, trajectory: Trajectory, dwell_ms: int, time
         status = client.load_trajectory(trajectory.shape, dwell_ms=dwell_ms, standalone=True,
                                         **trajectory.parameters)
     if status.point_count != len(trajectory.targets):
-        raise RuntimeError(f"{trajectory.name}: the board generated {status.point_count} points, "
+        raise BoardStopped(f"{trajectory.name}: the board generated {status.point_count} points, "
                            f"the host {len(trajectory.targets)}")
+    return status
+
+
+def play_standalone(client, tracker, trajectory: Trajectory, dwell_ms: int, time_scale: float,
+                    points_file: PointsFile | None = None, settle_fraction=SETTLE_FRACTION,
+                    timeout_s: float | None = None, on_point=None) -> list[MeasuredPoint]:
+    """Load the trajectory on the board, play it standalone, measure every point. timeout_s:
+    how long to wait for a point's telemetry (default: 3 dwells, at least 30 s)."""
+    status = load_standalone(client, trajectory, dwell_ms)
     channels = len(status.digits)
     dwell_real = dwell_ms / 1000.0 / time_scale
+    if timeout_s is None:
+        timeout_s = max(MIN_TELEMETRY_WAIT_S, 3 * dwell_real)
     client.drain_telemetry()
     clock = BoardClock(time_scale)
     clock.observe(client.play().uptime_ms)
@@ -155,8 +173,12 @@ def play_standalone(client, tracker, trajectory: Trajectory, dwell_ms: int, time
         event = telemetry.WhichOneof("event")
         if event == "playback" and telemetry.playback in (rig_pb2.PLAYBACK_DONE, rig_pb2.PLAYBACK_IDLE):
             break
-        if event == "fault_raised" or event == "link_lost":
-            raise RuntimeError(f"{trajectory.name}: the board stopped the playback ({event})")
+        if event == "fault_raised":
+            raise BoardStopped(f"{trajectory.name}: the board stopped the playback: fault "
+                               f"{rig_pb2.FaultCause.Name(telemetry.fault_raised)} (the e-stop "
+                               "input, or an estop request)")
+        if event == "link_lost":
+            raise BoardStopped(f"{trajectory.name}: the board stopped the playback: link lost")
         if event != "point_reached":
             continue
         reached = telemetry.point_reached
@@ -173,13 +195,15 @@ def play_standalone(client, tracker, trajectory: Trajectory, dwell_ms: int, time
         measured.append(point)
         if points_file is not None:
             points_file.write(point)
+        if on_point is not None:
+            on_point(point)
     return measured
 
 
 def play_streamed(client, tracker, trajectory: Trajectory, digits: np.ndarray, dwell_ms: int,
                   time_scale: float, clusters=None, predicted=None, clamped=None,
                   points_file: PointsFile | None = None,
-                  settle_fraction=SETTLE_FRACTION) -> list[MeasuredPoint]:
+                  settle_fraction=SETTLE_FRACTION, on_point=None) -> list[MeasuredPoint]:
     """Send the host's digits point by point (SetDigits), holding each for the dwell."""
     dwell_real = dwell_ms / 1000.0 / time_scale
     n = len(trajectory.targets)
@@ -206,8 +230,42 @@ def play_streamed(client, tracker, trajectory: Trajectory, digits: np.ndarray, d
         measured.append(point)
         if points_file is not None:
             points_file.write(point)
+        if on_point is not None:
+            on_point(point)
     client.vent()
     return measured
+
+
+class PlaybackProgress:
+    """A progress bar of one trajectory in one mode (tqdm on stderr): points done and the
+    running mean tip error of the points measured so far. Pass it as on_point; close() it."""
+
+    def __init__(self, trajectory: Trajectory, mode: str, disable: bool = False):
+        from tqdm import tqdm
+        self._errors = []
+        self._flagged = 0
+        self._bar = tqdm(total=len(trajectory.targets), unit="point", desc=f"{trajectory.name} {mode}",
+                         disable=disable, dynamic_ncols=True, mininterval=0.5)
+
+    def __call__(self, point: MeasuredPoint) -> None:
+        if point.status == "ok" and math.isfinite(point.error_mm):
+            self._errors.append(point.error_mm)
+        else:
+            self._flagged += 1
+        text = f"mean error {np.mean(self._errors):.2f} mm" if self._errors else "no point measured yet"
+        if self._flagged:
+            text += f", {self._flagged} flagged"
+        self._bar.set_postfix_str(text, refresh=False)
+        self._bar.update(1)
+
+    def close(self) -> None:
+        self._bar.close()
+
+    def __enter__(self) -> "PlaybackProgress":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
 def summarize(points: list[MeasuredPoint]) -> dict:

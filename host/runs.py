@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import datetime as _dt
+import os
 import platform
 from pathlib import Path
 
@@ -36,15 +37,32 @@ def timestamped_folder(out_root) -> Path:
     return folder
 
 
-def new_run_folder(path) -> Path:
-    """`path` as an empty folder to write a run into: made when missing, refused when it holds
-    anything (a run never overwrites another)."""
+class RunFolderError(ValueError):
+    """A run folder that cannot be written; the message names it."""
+
+
+def check_run_folder(path) -> Path:
+    """`path` as a run folder to create later: refused when it is a file or holds anything (a
+    run never overwrites another), or when it could not be created (a parent is a file, not
+    writable). Creates nothing: a command refused later leaves no folder behind."""
     path = Path(path)
     if path.exists() and not path.is_dir():
-        raise ValueError(f"--out {path}: exists and is not a folder")
+        raise RunFolderError(f"--out {path}: exists and is not a folder")
     if path.is_dir() and any(path.iterdir()):
-        raise ValueError(f"--out {path}: folder is not empty; give a new one")
-    if not path.parent.is_dir():
-        raise ValueError(f"--out {path}: folder {path.parent} does not exist")
-    path.mkdir(exist_ok=True)
+        raise RunFolderError(f"--out {path}: folder is not empty; give a new one")
+    existing = path
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise RunFolderError(f"--out {path}: {existing} is a file, so the folder cannot be created")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise RunFolderError(f"--out {path}: {existing} is not writable")
+    return path
+
+
+def new_run_folder(path) -> Path:
+    """`path` as an empty folder to write a run into, made with its parents when missing
+    (check_run_folder's refusals apply)."""
+    path = check_run_folder(path)
+    path.mkdir(parents=True, exist_ok=True)
     return path

@@ -12,14 +12,14 @@ durably as it is taken, resumable after any stop, exported as the data set `host
 The thesis' run took 8000 samples at 5 s each (section 4.2.2.D): eleven hours at the robot.
 """
 from host.acquisition.export import RunExport, export_run, write_flagged
-from host.acquisition.runner import (BoardRefused, CommandLog, Session, SessionResult, Terminated,
+from host.acquisition.runner import (BoardRefused, CommandLog, Session, SessionResult,
                                      board_identity, check_board_ready, command_log_path,
                                      differences, plan_sha256, tracker_identity, write_command_log)
 from host.acquisition.sampling import SamplingSettings, SteadyReading, drift_speed, measure_steady
 from host.acquisition.store import RunError, RunStore, Sample
 
 __all__ = ["BoardRefused", "CommandLog", "RunError", "RunExport", "RunStore", "Sample",
-           "SamplingSettings", "Session", "SessionResult", "SteadyReading", "Terminated",
+           "SamplingSettings", "Session", "SessionResult", "SteadyReading",
            "board_identity", "check_board_ready", "command_log_path", "differences", "drift_speed", "export_run",
            "measure_steady", "plan_sha256", "tracker_identity", "write_command_log",
            "write_flagged"]

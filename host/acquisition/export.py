@@ -65,9 +65,9 @@ def metadata_comments(meta: dict, sessions: list[dict]) -> list[str]:
     lines.append(text)
     for session in sessions:
         if session["details"].get("link_timeout_ms") != session["details"].get("link_timeout_found_ms"):
-            lines.append(f"session {session['session']}: board link timeout raised from "
-                         f"{session['details'].get('link_timeout_found_ms')} to "
-                         f"{session['details'].get('link_timeout_ms')} board ms for the time scale")
+            lines.append(f"session {session['session']}: board link timeout leased at "
+                         f"{session['details'].get('link_timeout_ms')} board ms for the time scale "
+                         f"(configured {session['details'].get('link_timeout_found_ms')})")
     return lines
 
 

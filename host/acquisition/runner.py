@@ -1,18 +1,20 @@
 """One session of an acquisition run: the plan's remaining steps on a board, one sample each,
 every sample committed before the next step starts; the valves vented however the session ends.
 
-A session ends when the plan is done, after ``stop_after`` samples, on Ctrl-C (SIGINT) or SIGTERM,
-when the link to the board fails (USB unplug: RigLinkError), when the board refuses (a latched
-fault, e.g. the e-stop) or when the tracker fails. Every one of these vents from the host when
-the link still works; when the host is killed (kill -9, power cut of the PC) the board vents by
-itself after its link timeout. The step under way when a session ends is not stored: a resume
+A session ends when the plan is done, after ``stop_after`` samples, on a stop
+(host.rig.valve_session.Stopped: Ctrl-C, SIGTERM, SIGHUP, or host estop / host vent from another
+terminal), when the link to the board fails (USB unplug: RigLinkError), when the board refuses (a
+latched fault, e.g. the e-stop) or when the tracker fails. Every one of these vents from the host
+when the link still works; when the host is killed (kill -9, power cut of the PC) the board vents
+by itself after its link timeout. The step under way when a session ends is not stored: a resume
 takes it again, so no sample is lost and none is taken twice.
 
 Link timeout and time scale: the board's link timeout runs on its clock, which a virtual Due at
 ``--time-scale K`` runs K times faster than real time; the host's heartbeat (a quarter of the
 timeout, in real time) must fit in. Below MIN_REAL_LINK_TIMEOUT_S of real time the session
-raises the board's link timeout (set_limits) so that it lasts that long in real time, records
-it, and puts the board's own value back on a clean stop.
+leases a longer link timeout for itself (proto/README.md, "The link-timeout lease"), records it
+and ends the lease at its end; a host killed meanwhile cannot leave it raised, because the board
+ends the lease at the link loss that follows.
 """
 from __future__ import annotations
 
@@ -32,14 +34,12 @@ from host.plans import format_duration
 from host.rig import rig_pb2
 from host.rig.link_timeout import link_timeout_for
 from host.rig.errors import RigError, RigFrameError, RigLinkError
+from host.rig.valve_session import Stopped
 from host.tracking.base import TrackerError
 
 MAX_LINK_LOSS_RETAKES = 3             # link losses in a row before the session gives up
+
 COMMAND_LOG_COLUMNS = "step,{inputs},t_s"
-
-
-class Terminated(BaseException):
-    """SIGTERM arrived (raised by the CLI's signal handler, like KeyboardInterrupt for SIGINT)."""
 
 
 class BoardRefused(RuntimeError):
@@ -163,7 +163,7 @@ class SessionResult:
     end_reason: str = ""
     vent: str = ""              # how the valves were vented at the end
     error: str | None = None    # why the session stopped early (None: done or --stop-after)
-    interrupted_by: str | None = None  # "SIGINT" or "SIGTERM"
+    interrupted_by: Stopped | None = None  # the stop that ended the session (its exit code)
     done: int = 0               # samples in the run after this session
     total: int = 0
     notes: list[str] = field(default_factory=list)
@@ -194,13 +194,13 @@ class Session:
         client = self.client
         info = client.info()
         check_board_ready(self.plan, info, client.status())
-        found = int(info.link_timeout_ms)
+        found = int(info.configured_link_timeout_ms or info.link_timeout_ms)
         used = link_timeout_for(found, self.time_scale)
         if used != found:
-            client.set_limits([], used)
-            result.notes.append(f"link timeout raised from {found} to {used} board ms "
+            client.lease_link_timeout(used)
+            result.notes.append(f"link timeout leased at {used} board ms "
                                 f"({used / self.time_scale:.0f} ms real at time scale "
-                                f"{self.time_scale:g}) for this session")
+                                f"{self.time_scale:g}) for this session, instead of {found}")
         client.start_heartbeat()
         # What the board sent before the heartbeat ran (a link loss while the timeout was still
         # short, with nothing set yet) says nothing about this session's samples.
@@ -231,12 +231,12 @@ class Session:
             self._loop(result, log)
             result.end_reason = ("completed" if store.count() == len(plan)
                                  else f"stopped after {result.taken} samples (--stop-after)")
-        except KeyboardInterrupt:
-            result.interrupted_by = "SIGINT"
+        except KeyboardInterrupt:  # no stop handlers installed (a caller outside the CLI)
+            result.interrupted_by = Stopped("interrupted (Ctrl-C)", 130, "SIGINT")
             result.end_reason = result.error = "interrupted (Ctrl-C)"
-        except Terminated:
-            result.interrupted_by = "SIGTERM"
-            result.end_reason = result.error = "terminated (SIGTERM)"
+        except Stopped as stop:
+            result.interrupted_by = stop
+            result.end_reason = result.error = stop.cause
         except (RigLinkError, RigFrameError) as error:  # unplugged, no answer, frames garbled
             result.end_reason = result.error = f"link to the board lost: {_one_line(error)}"
         except RigError as error:
@@ -282,8 +282,13 @@ class Session:
                     store.event(result.session, "link-loss", text)
                     bar.write(text)
                     if losses_in_a_row >= MAX_LINK_LOSS_RETAKES:
-                        raise RigLinkError(f"the board vented for link loss {losses_in_a_row} times "
-                                           "in a row: the heartbeat cannot keep up (lower --time-scale)")
+                        period = client.heartbeat_period
+                        raise RigLinkError(
+                            f"the board vented for link loss {losses_in_a_row} times in a row: the "
+                            f"host's heartbeat (every {period * 1e3:.0f} ms real) did not reach it "
+                            f"within its link timeout; the host is too busy for time scale "
+                            f"{self.time_scale:g} (run it with a lower one)" if period else
+                            f"the board vented for link loss {losses_in_a_row} times in a row")
                     continue
                 losses_in_a_row = 0
                 store.add_sample(sample)
@@ -349,14 +354,13 @@ class Session:
             result.vent = (f"could not vent from the host ({_one_line(error)}): the board vents "
                            f"by itself{after}")
         else:
-            restore = self.store.meta.get("board_link_timeout_ms", found)
-            if used is not None and restore is not None and used != restore:
+            if used is not None and used != found:
                 try:
-                    client.set_limits([], int(restore))
-                    result.notes.append(f"link timeout put back to {restore} board ms")
-                except Exception as error:  # noqa: BLE001
-                    result.notes.append(f"could not put the link timeout back to {restore} ms: "
-                                        f"{_one_line(error)}")
+                    client.end_link_timeout_lease()
+                    result.notes.append(f"link-timeout lease ended: {found} board ms again")
+                except Exception as error:  # noqa: BLE001 - the board ends it at the link loss
+                    result.notes.append(f"could not end the link-timeout lease ({_one_line(error)}): "
+                                        "the board ends it at its next link loss")
         if log is not None:
             log.close()
         commits_ms = np.array(self.store.commit_seconds) * 1e3

@@ -5,16 +5,13 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import shlex
-import signal
 import sys
-import threading
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 from host.cli.common import CommandError, fraction_up_to_one, out_path, positive_float, positive_int
 
-EXIT_INTERRUPTED = {"SIGINT": 130, "SIGTERM": 143}
 # the virtual Due --virtual starts outlives the longest the remaining plan can take by this much
 VIRTUAL_SPARE_S = 600.0
 
@@ -78,8 +75,12 @@ class _Rig:
 
 @contextmanager
 def _connect(args, remaining_s):
-    """The board (and with --virtual the simulated rig started for this command)."""
+    """The board (and with --virtual the simulated rig started for this command), under the
+    valve rule (host.rig.valve_session: every stop vents; the session leases the link timeout
+    itself, so that the run records it)."""
     from host.rig.connect import open_board
+    from host.rig.link_timeout import check_time_scale
+    from host.rig.valve_session import valve_session
     with ExitStack() as stack:
         rig = None
         port = args.port
@@ -91,6 +92,8 @@ def _connect(args, remaining_s):
             rig.start()
             port = rig.port
         board = stack.enter_context(open_board(port, time_scale=args.time_scale, timeout=args.timeout))
+        stack.enter_context(valve_session(board.client, "host acquire"))
+        check_time_scale(board.client, args.time_scale)
         # first of all: did the board vent by itself before (the previous host killed)?
         notes = (["the board had vented by its link timeout before this session (its last "
                   "host went silent)"] if board.client.status().link_lost else [])
@@ -197,27 +200,8 @@ def _check_board(plan, info, status):
         raise CommandError(str(error)) from None
 
 
-@contextmanager
-def _sigterm_stops():
-    """SIGTERM stops the session like Ctrl-C (vent, record); only the main thread takes signals."""
-    from host.acquisition import Terminated
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def stop(signum, frame):
-        raise Terminated()
-
-    previous = signal.signal(signal.SIGTERM, stop)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 # ----------------------------------------------------------------------------- acquire
 def cmd_acquire(args):
-    from host.acquisition import Terminated
     from host.rig.errors import RigException
     from host.rig.virtual_due import VirtualDueError
     from host.simulated_rig import RobotError
@@ -232,20 +216,21 @@ def cmd_acquire(args):
     if not args.virtual and args.robot is not None:
         raise CommandError("--robot is the simulated rig's robot: use it with --virtual")
     from host.rig.connect import time_scale_of
-    args.time_scale = time_scale_of(args)
+    from host.rig.valve_session import Stopped
+    if args.resume is None or args.time_scale is not None:
+        args.time_scale = time_scale_of(args)  # a resume without it takes the run's (_resume)
     try:
-        with _sigterm_stops():
-            if args.resume is not None:
-                _resume(args)
-            else:
-                _start(args)
+        if args.resume is not None:
+            _resume(args)
+        else:
+            _start(args)
     except (RigException, VirtualDueError, RobotError) as error:
         raise CommandError("; ".join(str(error).splitlines())) from error
-    except (KeyboardInterrupt, Terminated) as stop:
-        signal_name = "SIGINT" if isinstance(stop, KeyboardInterrupt) else "SIGTERM"
-        print(f"{signal_name}: stopped outside a session, while no sample was being taken "
-              "(host acquire-status RUN shows what is stored)", file=sys.stderr)
-        raise SystemExit(EXIT_INTERRUPTED[signal_name]) from None
+    except Stopped as stop:
+        if stop.outcome is None:
+            stop.outcome = ("outside a session, while no sample was being taken (host "
+                            "acquire-status RUN shows what is stored)")
+        raise
 
 
 def _start(args):
@@ -320,6 +305,11 @@ def _resume(args):
     try:
         store.lock()
         meta = store.meta
+        if args.time_scale is None:  # the board's clock as the run recorded it
+            args.time_scale = float(meta["time_scale"])
+            if args.time_scale != 1:
+                print(f"time scale {args.time_scale:g}, as the run recorded it (--time-scale "
+                      "says otherwise)")
         plan_path = Path(args.plan or meta["plan"]["path"])
         if not plan_path.is_file():
             raise CommandError(f"{plan_path}: the run's plan file is gone; give it as PLAN")
@@ -426,9 +416,9 @@ def _run_session(args, store, plan, rig, tracker, sampling, details, capture, sp
         return
     hint = _resume_hint(store.path, args, spec)
     if result.interrupted_by:
-        print(f"{result.error}: stored {result.done} of {result.total}; {result.vent}; resume "
-              f"with: {hint}", file=sys.stderr)
-        raise SystemExit(EXIT_INTERRUPTED[result.interrupted_by])
+        stop = result.interrupted_by
+        stop.outcome = f"stored {result.done} of {result.total}; {result.vent}; resume with: {hint}"
+        raise stop
     if result.error:
         raise CommandError(f"{result.error}; stored {result.done} of {result.total} in "
                            f"{store.path}; {result.vent}; resume with: {hint}")
@@ -518,15 +508,17 @@ def register(sub):
         "spread, quality and drift. Too few valid readings flag a sample. Every sample is "
         "committed to the run file (SQLite, WAL, one fsync per sample) with the run's metadata "
         "(robot, limits, plan and its hash, seeds, board and firmware, tracker, frame). Any stop "
-        "vents the valves: Ctrl-C, SIGTERM, --stop-after and a clean end from the host; a killed "
-        "host by the board's link timeout (at --time-scale K raised, if needed, to last "
-        "0.25 s real, and recorded). host acquire --resume RUN continues where the run stopped "
+        "vents the valves: Ctrl-C, SIGTERM, SIGHUP, host estop or host vent from another terminal, "
+        "--stop-after and a clean end from the host; a killed host by the board's link timeout "
+        "(at --time-scale K leased, if needed, to last 0.25 s real, and recorded; the board "
+        "ends the lease at the link loss). host acquire --resume RUN continues where the run stopped "
         "(crash, kill -9, USB unplug, power cut): no sample lost, none taken twice; it checks "
         "that the plan file, the board and the tracker are the ones recorded. With --tracker "
         "external the run writes the command log step,u0..,t_s (t_s from the capture start) "
         "beside RUN for host import-c3d. Exit codes: 0 done (or --stop-after), 2 an error (bad "
-        "input, link lost, board fault, tracker failure: the message says how to resume), 130 "
-        "Ctrl-C, 143 SIGTERM.")
+        "input, link lost, board fault, tracker failure, host estop or host vent from another "
+        "terminal: the message says how to resume), 130 Ctrl-C, 143 SIGTERM, 129 SIGHUP (the "
+        "terminal went away); every one of them vents from the host.")
     p.add_argument("plan", nargs="?", metavar="PLAN",
                    help="the plan file (host plan ...); with --resume: default the run's, checked by hash")
     p.add_argument("--out", metavar="RUN", help="the run file to create (SQLite), for a new run")

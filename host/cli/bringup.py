@@ -95,7 +95,11 @@ def status_record(info, status):
         "playback": _enum(rig_pb2.PlaybackState, status.playback, "PLAYBACK_"),
         "point_index": status.point_index, "point_count": status.point_count,
         "loop_index": status.loop_index, "standalone": status.standalone,
-        "link_timeout_ms": info.link_timeout_ms, "link_lost": status.link_lost,
+        "link_timeout_ms": info.link_timeout_ms,
+        "configured_link_timeout_ms": info.configured_link_timeout_ms or info.link_timeout_ms,
+        "link_timeout_leased": info.link_timeout_leased,
+        "lease_end": _enum(rig_pb2.LeaseEnd, status.lease_end, "LEASE_END_"),
+        "link_lost": status.link_lost,
         "model_id": info.model_id.hex() or None,
         "model_origin": _enum(rig_pb2.ModelOrigin, info.model_origin, "MODEL_"),
         "model_clusters": info.model_clusters, "model_tree_nodes": info.model_tree_nodes,
@@ -127,10 +131,11 @@ def status_lines(info, status):
         f"digits        {_numbers(r['digits'])} (limits {_numbers(r['max_digit'])})",
         f"fault         {fault}",
         f"playback      {playback}",
-        f"link          timeout {r['link_timeout_ms']} ms, "
-        + ("LOST: outputs were vented (the next set-digits or clear-fault clears it)"
-           if r["link_lost"]
-           else "not lost"),
+        f"link          timeout {r['link_timeout_ms']} ms"
+        + (f" (leased for a run; configured {r['configured_link_timeout_ms']} ms)"
+           if r["link_timeout_leased"] else "")
+        + ", " + ("LOST: outputs were vented (the next set-digits or clear-fault clears it)"
+                  if r["link_lost"] else "not lost"),
         f"model         {model}",
         f"boot          {boot_trajectory_text(info)}",
         f"e-stop input  {estop}",
@@ -155,28 +160,75 @@ def _open(args, **options):
     return open_board_from_args(args, **options)
 
 
+HARDWARE_ESTOP = ("the hardware e-stop input (pin 7 on the Due, active low) is the guarantee: "
+                  "press it")
+
+
+def _through_holder(args, error, command):
+    """(info, status, holder pid) after `command` went through the control socket of the process
+    that holds the port (host.rig.control); CommandError, one line, when none answers."""
+    from host.rig import control
+    port = args.port or error.port
+    try:
+        answer = control.request(port, command)
+    except control.HolderSilent:
+        what = {"estop": "the e-stop", "vent": "the vent", "status": "the status"}[command]
+        raise CommandError(f"host {command}: {port} is held by another process, which did not "
+                           f"answer {what} within {control.CONTROL_TIMEOUT_S * 1e3:.0f} ms"
+                           + (f"; {HARDWARE_ESTOP}" if command != "status" else "")) from None
+    except control.NoHolder:
+        raise CommandError(f"host {command}: {port} is held by a process that serves no control "
+                           f"socket ({control.socket_path(port)})"
+                           + (f"; {HARDWARE_ESTOP}" if command != "status" else "")) from None
+    except control.ControlError as failure:
+        raise CommandError(f"host {command}: {failure}"
+                           + (f"; {HARDWARE_ESTOP}" if command != "status" else "")) from None
+    return answer["info"], answer["status"], answer["pid"]
+
+
+def _board_or_holder(args, command, direct):
+    """direct(client) -> (info, status) on the board, or the same through the port's holder;
+    returns (info, status, a note naming the holder or None)."""
+    from host.rig.errors import RigPortBusy
+    try:
+        with _open(args) as board:
+            info, status = direct(board.client)
+        return info, status, None
+    except RigPortBusy as error:
+        info, status, pid = _through_holder(args, error, command)
+        return info, status, f"through the process holding the port (pid {pid})"
+
+
 @board_command
 def cmd_status(args):
-    with _open(args) as board:
-        info, status = board.client.info(), board.client.status()
-    _report(args, status_record(info, status), status_lines(info, status))
+    info, status, via = _board_or_holder(
+        args, "status", lambda client: (client.info(), client.status()))
+    record = status_record(info, status)
+    if via:
+        record["through"] = via
+    _report(args, record, status_lines(info, status) + ([f"read          {via}"] if via else []))
 
 
 @board_command
 def cmd_vent(args):
-    with _open(args) as board:
-        applied = board.client.vent()
-    _report(args, {"digits": list(applied.digits)},
-            [f"vented: digits {_numbers(applied.digits)}, playback stopped"])
+    info, status, via = _board_or_holder(
+        args, "vent", lambda client: (client.info(), (client.vent(), client.status())[1]))
+    line = f"vented: digits {_numbers(status.digits)}, playback stopped"
+    _report(args, {"digits": list(status.digits), "through": via},
+            [line + (f" ({via}, which stops too)" if via else "")])
 
 
 @board_command
 def cmd_estop(args):
-    with _open(args) as board:
-        info, status = board.client.info(), board.client.estop()
-    _report(args, status_record(info, status),
+    info, status, via = _board_or_holder(
+        args, "estop", lambda client: (client.info(), client.estop()))
+    record = status_record(info, status)
+    if via:
+        record["through"] = via
+    _report(args, record,
             ["emergency stop: outputs vented, playback stopped, fault latched until "
-             "host clear-fault"] + status_lines(info, status))
+             "host clear-fault" + (f" ({via}, which stops too)" if via else "")]
+            + status_lines(info, status))
 
 
 @board_command
@@ -189,47 +241,49 @@ def cmd_clear_fault(args):
 
 @board_command
 def cmd_set_digits(args):
+    from host.rig.valve_session import valve_session
     with _open(args) as board:
         client = board.client
         info = client.info()
-        if len(args.digits) > info.channel_count:
-            raise CommandError(f"set-digits: {len(args.digits)} digits given, the board has "
-                               f"{info.channel_count} channels")
-        applied = client.set_digits(args.digits)
-        record = {"requested": args.digits, "digits": list(applied.digits),
-                  "clamped": applied.clamped, "held_s": 0.0, "vented": False}
-        lines = [f"digits {_numbers(applied.digits)} applied"]
-        if applied.clamped:
-            lines[0] += (f" (clamped to the limits {_numbers(info.max_digit)}; asked "
-                         f"{_numbers(args.digits)})")
-        if args.hold is None:
-            if board.virtual_due is not None:
-                lines.append("the virtual Due started for this command stops now (it vents)")
-            else:
-                lines.append(f"the board vents them by itself after {info.link_timeout_ms} ms "
-                             "without a host (its link timeout); --hold S keeps them S seconds")
-            _report(args, record, lines)
-            return
-        if not args.json:
-            print("\n".join(lines + [f"holding for {args.hold:g} s (Ctrl-C vents at once)"]),
-                  flush=True)
-        start = time.monotonic()
-        try:
+        if len(args.digits) != info.channel_count:
+            raise CommandError(f"set-digits: {len(args.digits)} digit(s) given ("
+                               f"{_numbers(args.digits)}), the board has {info.channel_count} "
+                               f"channels: give one per channel, channel 0 first "
+                               f"({' '.join(f'D{i}' for i in range(info.channel_count))})")
+        hold = args.hold
+        with valve_session(client, "host set-digits",
+                           time_scale=client.time_scale if hold is not None else None) as valves:
+            applied = client.set_digits(args.digits)
+            record = {"requested": args.digits, "digits": list(applied.digits),
+                      "clamped": applied.clamped, "held_s": 0.0, "vented": False}
+            lines = [f"digits {_numbers(applied.digits)} applied"]
+            if applied.clamped:
+                lines[0] += (f" (clamped to the limits {_numbers(info.max_digit)}; asked "
+                             f"{_numbers(args.digits)})")
+            if hold is None:
+                if board.virtual_due is not None:
+                    lines.append("the virtual Due started for this command stops now (it vents)")
+                else:
+                    lines.append(f"the board vents them by itself after {info.link_timeout_ms} ms "
+                                 "without a host (its link timeout); --hold S keeps them S seconds")
+                valves.keep_outputs("left applied")
+                _report(args, record, lines)
+                return
+            if not args.json:
+                print("\n".join(lines + [f"holding for {hold:g} s (Ctrl-C vents at once)"]),
+                      flush=True)
+            start = time.monotonic()
             client.start_heartbeat()
-            time.sleep(args.hold)
-        except KeyboardInterrupt:
-            pass
-        finally:
+            time.sleep(hold)
             client.stop_heartbeat()
-            vented = client.vent()
-        record.update(held_s=round(time.monotonic() - start, 3), vented=True)
-        if client.heartbeat_failures:
-            raise CommandError(f"the link failed while holding: {client.heartbeat_error}; "
-                               f"vented: digits {_numbers(vented.digits)}")
-        if args.json:
-            print(json.dumps(record, indent=2))
-        else:
-            print(f"held {record['held_s']:g} s, vented: digits {_numbers(vented.digits)}")
+            held_s = round(time.monotonic() - start, 3)
+            if client.heartbeat_failures:
+                raise CommandError(f"the link failed while holding: {client.heartbeat_error}")
+    record.update(held_s=held_s, vented=True)
+    if args.json:
+        print(json.dumps(record, indent=2))
+    else:
+        print(f"held {held_s:g} s, {valves.outcome}")
 
 
 @board_command
@@ -288,25 +342,34 @@ def register(sub):
         p.set_defaults(func=func)
         return p
 
+    holder = (" When another command holds the port (host play, host acquire, ...), this goes "
+              "through that process's control socket, which answers within 200 ms or is reported "
+              "(exit 2).")
     command("status", cmd_status, "board identity, digits, fault, playback, link, limits, model",
             "Print what the board reports: identity, digits and limits, fault, playback, link "
-            "timeout and link loss, model, boot trajectory, e-stop input, counters. Changes "
-            "nothing (a standalone playback keeps playing).")
+            "timeout (configured, in force, leased) and link loss, model, boot trajectory, e-stop "
+            "input, counters. Changes nothing (a standalone playback keeps playing)." + holder)
     command("vent", cmd_vent, "stop any playback and set every channel to 0",
-            "Stop any playback and set every channel to 0 now.")
+            "Stop any playback and set every channel to 0 now; a command holding the port stops "
+            "too." + holder)
     command("estop", cmd_estop, "software emergency stop: vent and latch a fault",
             "Software emergency stop: stops playback, vents every channel and latches "
-            "FAULT_ESTOP; the board refuses outputs until host clear-fault.")
+            "FAULT_ESTOP; the board refuses outputs until host clear-fault. A command holding "
+            "the port stops too." + holder + " It never takes the port by force: the hardware "
+            "e-stop input (pin 7 on the Due) is the guarantee.")
     command("clear-fault", cmd_clear_fault, "leave the latched fault state (outputs stay 0)",
             "Leave the latched fault state (e-stop, bad frames, watchdog) and clear link "
             "loss; the outputs stay at 0 until set again.")
 
     p = command("set-digits", cmd_set_digits, "set the valve digits of every channel",
-                "Set every channel at once, channel 0 first (channels not given go to 0); the "
-                "board clamps each to its limit and says so. Without --hold the command returns "
-                "at once and the board vents by itself after its link timeout without a host.")
+                "Set every channel at once, channel 0 first: one digit per channel of the board "
+                "(fewer or more are refused); the board clamps each to its limit and says so. "
+                "Without --hold the command returns at once and the board vents by itself after "
+                "its link timeout without a host. With --hold the host keeps the link and vents "
+                "at the end; Ctrl-C (exit 130), SIGTERM (143), SIGHUP (129) and host estop or "
+                "host vent from another terminal (2) vent at once.")
     p.add_argument("digits", type=digit, nargs="+", metavar="DIGIT",
-                   help="valve digit 0-255 per channel (D0 D1 D2 for the three bellows)")
+                   help="valve digit 0-255, one per channel (D0 D1 D2 for the three bellows)")
     p.add_argument("--hold", type=positive_float, metavar="S",
                    help="keep the digits S seconds (heartbeat), then vent; Ctrl-C vents early")
 

@@ -11,7 +11,6 @@ from host.cli.board import (add_rig_arguments, add_simulated_rig_arguments, boar
 from host.cli.bringup import board_command
 from host.cli.common import (TRAJECTORY_SHAPES, CommandError, add_trajectory_shape_arguments,
                              positive_int, trajectory_shape_from_args)
-from host.rig.link_timeout import link_timeout_for
 
 DEFAULT_DWELL_MS = 5000
 OUTSIDE_FACTOR = 3.0  # predicted error above 3 x the model's validation error, or above 2 mm:
@@ -83,15 +82,61 @@ def modes_of(args):
     return ("standalone", "streamed") if args.mode == "both" else (args.mode,)
 
 
+def _open_tracker(args, rig):
+    """The tracker, read once: one that cannot measure stops the command before anything moves
+    (one line naming --tracker). None without one."""
+    from host.tracking.base import TrackerError
+    from host.tracking.select import open_tracker
+    spec = args.tracker or ("sim" if rig is not None else None)
+    if spec is None:
+        return None
+    try:
+        tracker = open_tracker(spec, rig.tracker if rig is not None else None)
+        tracker.read()
+    except TrackerError as error:
+        raise CommandError(f"--tracker {spec}: {'; '.join(str(error).splitlines())}") from None
+    return tracker
+
+
+def _check_against_board(args, info):
+    """What only the board's Info can refuse, before anything moves or is written."""
+    if args.dwell_ms > info.max_dwell_ms:
+        raise CommandError(f"--dwell-ms {args.dwell_ms}: above the board's maximum dwell "
+                           f"(Info.max_dwell_ms {info.max_dwell_ms} ms)")
+
+
+def _detach(args, client, trajectory, image, info):
+    """--detach: load the trajectory, start it standalone and return; the board plays it on."""
+    from host.playback import load_standalone
+    if image is not None and info.model_id != image.model_id:
+        print(f"uploading model {image.model_id.hex()} ({len(image.data)} bytes)")
+        client.upload_model(image.data, image.model_id)
+    status = load_standalone(client, trajectory, args.dwell_ms)
+    client.play()
+    port = f" --port {args.port}" if args.port else ""
+    print(f"{trajectory.name}: the board plays {status.point_count} points standalone, dwell "
+          f"{args.dwell_ms} ms, and goes on without this host (host status{port} shows it; "
+          f"host vent{port} or host estop{port} stops it)")
+
+
 @board_command
 def cmd_play(args):
-    from host.playback import PointsFile, play_standalone, play_streamed, plot_played, \
-        report_markdown, summarize
-    from host.rig.errors import RigException
-    from host.runs import new_run_folder, versions
-    from host.tracking.select import open_tracker
+    from host.playback import (PlaybackProgress, PointsFile, play_standalone, play_streamed,
+                               plot_played, report_markdown, summarize)
+    from host.rig.valve_session import Stopped, valve_session
+    from host.runs import check_run_folder, new_run_folder, versions
+    from host.tracking.base import TrackerError
 
     trajectory = trajectory_from_args(args)
+    if args.detach:
+        if args.mode != "standalone" or args.dry_run or args.virtual:
+            raise CommandError("--detach starts a standalone playback on a board that stays up "
+                               "(--port, or the Due): not with --mode streamed or both, "
+                               "--dry-run or --virtual")
+        if args.out is not None:
+            raise CommandError("--detach measures nothing, so it writes no run folder: leave out --out")
+    elif args.out is None:
+        raise CommandError("--out RUN is required (the run folder; --detach writes none)")
     if "streamed" in modes_of(args) and args.model is None:
         raise CommandError("--mode streamed needs --model MODEL: the host solves every target with it")
     if args.dry_run and args.model is None:
@@ -99,74 +144,85 @@ def cmd_play(args):
     if trajectory.shape == "waypoints" and "standalone" in modes_of(args) and len(trajectory.targets) > 256:
         raise CommandError(f"{args.trajectory}: {len(trajectory.targets)} waypoints; the board holds "
                            "at most 256 (play it --mode streamed, or split it)")
+    if args.out is not None:
+        check_run_folder(args.out)
     estimator = image = None
     metadata = {}
     if args.model is not None:
         estimator, model_id, metadata = load_model_and_id(args.model)
         image = board_image(args.model)
-    run = new_run_folder(args.out)
-    with open_rig(args, heartbeat=True) as (client, rig):
+    with open_rig(args, heartbeat=not args.detach) as (client, rig):
         info = client.info()
         limits = list(info.max_digit)
+        _check_against_board(args, info)
         if args.dry_run:
-            dry_run(args, trajectory, estimator, image, metadata, limits, run)
+            dry_run(args, trajectory, estimator, image, metadata, limits, new_run_folder(args.out))
             return
-        tracker = open_tracker(args.tracker or ("sim" if rig is not None else ""),
-                               rig.tracker if rig is not None else None) \
-            if (args.tracker or rig is not None) else None
-        if tracker is None:
+        tracker = None if args.detach else _open_tracker(args, rig)
+        if tracker is None and not args.detach:
             raise CommandError("host play needs a live tracker: --tracker sim (with --virtual), "
                                "rig:SOCKET or aurora[:...]")
-        if image is not None and info.model_id != image.model_id:
-            print(f"uploading model {image.model_id.hex()} ({len(image.data)} bytes)")
-            info = client.upload_model(image.data, image.model_id)
-        time_scale = client.time_scale
-        # At a high time scale the board's link timeout is a few dozen real milliseconds: raised
-        # for the run (and put back after it) so that a busy host does not vent a streamed point.
-        board_link_timeout = int(info.link_timeout_ms)
-        link_timeout = link_timeout_for(board_link_timeout, time_scale)
-        if link_timeout != board_link_timeout:
-            client.set_limits([], link_timeout)
-            print(f"link timeout raised from {board_link_timeout} to {link_timeout} board ms "
-                  f"({link_timeout / time_scale:.0f} ms real at time scale {time_scale:g}) for this run")
-        record = {"trajectory": args.trajectory, "points": len(trajectory.targets),
-                  "dwell_ms": args.dwell_ms, "modes": list(modes_of(args)),
-                  "board": {"board_id": info.board_id, "firmware": info.firmware_version,
-                            "protocol": info.protocol_version, "max_digit": limits,
-                            "link_timeout_ms": board_link_timeout,
-                            "link_timeout_ms_during_run": link_timeout},
-                  "model_id": info.model_id.hex(), "model_file": args.model,
-                  "time_scale": time_scale, "tracker": args.tracker or "sim", "seed": args.seed,
-                  "robot": rig.robot_name if rig is not None else None,
-                  "noise_mm": rig.noise_mm if rig is not None else None, "versions": versions()}
-        (run / "run.json").write_text(json.dumps(record, indent=1))
-        points_file = PointsFile(run / "points.csv", len(limits))
-        played, results = {}, {}
+        run = points_file = None
         try:
-            for mode in modes_of(args):
-                if mode == "standalone":
-                    points = play_standalone(client, tracker, trajectory, args.dwell_ms, time_scale,
-                                             points_file)
-                else:
-                    digits, clusters, predicted, clamped = host_solution(
-                        estimator, trajectory.targets, limits)
-                    points = play_streamed(client, tracker, trajectory, digits, args.dwell_ms,
-                                           time_scale, clusters, predicted, clamped, points_file)
-                played[mode] = points
-                results[(trajectory.name, mode)] = summary = summarize(points)
-                print(f"{trajectory.name} {mode}: {summary['measured']} of {summary['points']} points "
-                      f"measured, tip error {summary.get('mean_mm', float('nan')):.2f} ± "
-                      f"{summary.get('std_mm', float('nan')):.2f} mm (max "
-                      f"{summary.get('max_mm', float('nan')):.2f})")
+            with valve_session(client, "host play", time_scale=client.time_scale) as valves:
+                if args.detach:
+                    _detach(args, client, trajectory, image, info)
+                    valves.keep_outputs("the board plays the trajectory standalone")
+                    return
+                if image is not None and info.model_id != image.model_id:
+                    print(f"uploading model {image.model_id.hex()} ({len(image.data)} bytes)")
+                    info = client.upload_model(image.data, image.model_id)
+                time_scale = client.time_scale
+                if valves.lease_ms is not None:
+                    print(f"link timeout {valves.lease_ms} board ms for this run "
+                          f"({valves.lease_ms / time_scale:.0f} ms real at time scale "
+                          f"{time_scale:g}; a lease the board ends by itself, the configured "
+                          f"{valves.configured_ms} ms returns after)")
+                run = new_run_folder(args.out)
+                record = {"trajectory": args.trajectory, "points": len(trajectory.targets),
+                          "dwell_ms": args.dwell_ms, "modes": list(modes_of(args)),
+                          "board": {"board_id": info.board_id, "firmware": info.firmware_version,
+                                    "protocol": info.protocol_version, "max_digit": limits,
+                                    "link_timeout_ms": valves.configured_ms,
+                                    "link_timeout_ms_during_run": valves.lease_ms or valves.configured_ms},
+                          "model_id": info.model_id.hex(), "model_file": args.model,
+                          "time_scale": time_scale, "tracker": args.tracker or "sim",
+                          "seed": args.seed, "robot": rig.robot_name if rig is not None else None,
+                          "noise_mm": rig.noise_mm if rig is not None else None,
+                          "versions": versions()}
+                (run / "run.json").write_text(json.dumps(record, indent=1))
+                points_file = PointsFile(run / "points.csv", len(limits))
+                played, results = {}, {}
+                for mode in modes_of(args):
+                    with PlaybackProgress(trajectory, mode, disable=args.no_progress) as progress:
+                        if mode == "standalone":
+                            with valves.standalone():
+                                points = play_standalone(client, tracker, trajectory, args.dwell_ms,
+                                                         time_scale, points_file, on_point=progress)
+                        else:
+                            digits, clusters, predicted, clamped = host_solution(
+                                estimator, trajectory.targets, limits)
+                            points = play_streamed(client, tracker, trajectory, digits, args.dwell_ms,
+                                                   time_scale, clusters, predicted, clamped,
+                                                   points_file, on_point=progress)
+                    played[mode] = points
+                    results[(trajectory.name, mode)] = summary = summarize(points)
+                    print(f"{trajectory.name} {mode}: {summary['measured']} of {summary['points']} "
+                          f"points measured, tip error {summary.get('mean_mm', float('nan')):.2f} ± "
+                          f"{summary.get('std_mm', float('nan')):.2f} mm (max "
+                          f"{summary.get('max_mm', float('nan')):.2f})")
+        except Stopped as stop:
+            if points_file is not None:
+                stop.outcome = f"{stop.outcome}; {run / 'points.csv'} keeps the points measured"
+            raise
+        except TrackerError as error:
+            raise CommandError(f"--tracker {args.tracker or 'sim'}: {error} (the valves were vented"
+                               + (f"; {run / 'points.csv'} keeps the points measured)" if run else ")")) from None
         finally:
-            points_file.close()
-            if tracker is not (rig.tracker if rig is not None else None):
+            if points_file is not None:
+                points_file.close()
+            if tracker is not None and tracker is not (rig.tracker if rig is not None else None):
                 tracker.close()
-            if link_timeout != board_link_timeout:
-                try:
-                    client.set_limits([], board_link_timeout)
-                except RigException as error:  # the link may be gone: the board vents itself
-                    print(f"could not put the link timeout back to {board_link_timeout} ms: {error}")
     header = [f"# Open-loop playback: {trajectory.name}",
               "", f"Model {record['model_id']}, dwell {args.dwell_ms} ms, board {info.board_id} "
               f"(firmware {info.firmware_version}), time scale {time_scale:g}."]
@@ -186,8 +242,15 @@ def register(sub):
                        "the board inverts and plays it itself (it does not need the host); "
                        "streamed: the host solves every target with the full model and sends the "
                        "digits. After each point's dwell the tracker's steady tip is recorded. "
-                       "Writes RUN/points.csv, report.md (thesis Table 4.4 layout), a PNG per "
-                       "trajectory (Figures 4.31-4.33 style) and run.json.")
+                       "Writes RUN/points.csv (point by point), report.md (thesis Table 4.4 layout), "
+                       "a PNG per trajectory (Figures 4.31-4.33 style) and run.json. Ending: "
+                       "Ctrl-C (exit 130), SIGTERM (143), host estop or host vent from another "
+                       "terminal (2) stop the playback, standalone too, and vent; SIGHUP (the "
+                       "terminal went away, 129) vents a streamed playback but leaves a standalone "
+                       "one playing, as does a host that dies (kill -9); --detach starts a "
+                       "standalone playback and returns, leaving it playing. Refused before anything "
+                       "moves (exit 2): no run folder at all; stopped later: the folder keeps the "
+                       "points measured.")
     p.add_argument("trajectory", metavar="TRAJECTORY", help="line, circle, lemniscate, or a CSV of x,y,z targets")
     add_trajectory_shape_arguments(p)
     p.add_argument("--model", metavar="MODEL", help="a model file: uploaded first for standalone "
@@ -199,7 +262,12 @@ def register(sub):
                    "sim with --virtual)")
     p.add_argument("--dry-run", action="store_true", help="no motion: print and write the predicted "
                    "digits, clamped points, points outside the trained workspace and the predicted error")
-    p.add_argument("--out", required=True, metavar="RUN", help="the run folder (new or empty)")
+    p.add_argument("--detach", action="store_true", help="start the trajectory standalone and "
+                   "return at once, leaving the board playing it (nothing measured, no --out); "
+                   "host vent or host estop stops it")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--out", metavar="RUN", help="the run folder (new or empty; made with its "
+                   "parents); required unless --detach")
     add_rig_arguments(p, virtual_time_scale=DEFAULT_TIME_SCALE)
     add_simulated_rig_arguments(p)
     p.set_defaults(func=cmd_play)

@@ -9,6 +9,7 @@ thread keeps a hosted session's link alive while the caller waits (for telemetry
 
 from __future__ import annotations
 
+import errno
 import math
 import secrets
 import threading
@@ -21,9 +22,12 @@ import serial
 from google.protobuf.message import DecodeError
 
 from host.rig import rig_pb2
-from host.rig.errors import RigError, RigFrameError, RigLinkError, RigTimeoutError
+from host.rig.errors import RigError, RigFrameError, RigLinkError, RigPortBusy, RigTimeoutError
 from host.rig.framing import DELIMITER, MAX_PAYLOAD, FramingError, FrameDecoder, encode_frame
 
+# The protocol this client speaks (firmware/lib/rig_core/include/rig/config.hpp kProtocolVersion;
+# a test compares the two). Revision 2 added the link-timeout lease.
+PROTOCOL_VERSION = 2
 # Opening the Due's programming port at 1200 baud erases the flash; the client never does.
 FORBIDDEN_BAUDRATE = 1200
 DEFAULT_BAUDRATE = 115200
@@ -153,6 +157,10 @@ class RigClient:
 
     As a context manager the client stops the heartbeat and vents every channel on exit, so
     no valve stays pressurised when the host goes.
+
+    control=True serves the port's control socket (host.rig.control) while the client is open,
+    so that `host estop`, `host vent` and `host status` work from another process although
+    this one holds the port; `control_error` says why it could not be served (None: served).
     """
 
     def __init__(
@@ -164,6 +172,7 @@ class RigClient:
         retries: int = DEFAULT_RETRIES,
         time_scale: float = 1.0,
         heartbeat: bool = False,
+        control: bool = True,
     ):
         if baudrate == FORBIDDEN_BAUDRATE:
             raise ValueError(
@@ -182,6 +191,9 @@ class RigClient:
                 exclusive=True,
             )
         except (serial.SerialException, OSError) as error:
+            if getattr(error, "errno", None) in (errno.EAGAIN, errno.EWOULDBLOCK):
+                raise RigPortBusy(f"cannot open rig port {port_path}: another process holds it "
+                                  f"({error})", port_path) from error
             raise RigLinkError(f"cannot open rig port {port_path}: {error}") from error
 
         # Everything below is shared between the caller's threads, the reader and the
@@ -233,6 +245,14 @@ class RigClient:
             self._serial.close()
             raise
         self._reader.start()
+        self.control = None
+        self.control_error: str | None = None
+        if control:
+            from host.rig.control import ControlError, ControlServer
+            try:
+                self.control = ControlServer(self, port_path)
+            except (OSError, ControlError) as error:  # the board still works; say why not served
+                self.control_error = str(error)
         if heartbeat:
             try:
                 self.start_heartbeat()
@@ -243,7 +263,10 @@ class RigClient:
     # ------------------------------------------------------------------ life cycle
 
     def close(self) -> None:
-        """Stop the heartbeat and the reader and close the port (no vent: see __exit__)."""
+        """Stop the heartbeat, the control socket and the reader and close the port (no vent:
+        see __exit__)."""
+        if self.control is not None:
+            self.control.close()
         self.stop_heartbeat()
         self._closing.set()
         if self._reader.is_alive() and self._reader is not threading.current_thread():
@@ -312,6 +335,23 @@ class RigClient:
             link_timeout_ms=_whole("link_timeout_ms", link_timeout_ms, UINT32_MAX),
         )
         return self._call("set_limits", message)
+
+    def lease_link_timeout(self, link_timeout_ms: int) -> rig_pb2.Info:
+        """Put link_timeout_ms (board ms) in force until the board ends the lease by itself (first
+        link loss, end of a standalone playback, reset) or end_link_timeout_lease(); the
+        configured timeout stays and returns then (proto/README.md, "The link-timeout lease").
+        RigError (ERR_UNSUPPORTED) on a board that does not take leases (protocol 1)."""
+        ms = _whole("link_timeout_lease_ms", link_timeout_ms, UINT32_MAX)
+        if ms == 0:
+            raise ValueError("a link-timeout lease must be positive board ms")
+        info = self._call("set_limits", rig_pb2.SetLimits(link_timeout_lease_ms=ms))
+        if not info.link_timeout_leased:  # a protocol-1 board skips the unknown field
+            raise RigError("set_limits", rig_pb2.ERR_UNSUPPORTED)
+        return info
+
+    def end_link_timeout_lease(self) -> rig_pb2.Info:
+        """Back to the configured link timeout now (no lease in force: nothing changes)."""
+        return self._call("set_limits", rig_pb2.SetLimits(end_link_timeout_lease=True))
 
     def load_trajectory(
         self,

@@ -123,3 +123,17 @@ class RigLinkError(RigException):
 
 class RigTimeoutError(RigLinkError):
     """No answer from the board in time."""
+
+
+class RigPortBusy(RigLinkError):
+    """Another process holds the port (RigClient locks it): its control socket
+    (host.rig.control) reaches the board through it."""
+
+    def __init__(self, message: str, port: str) -> None:
+        super().__init__(message)
+        self.port = port
+
+
+class BoardStopped(RigException):
+    """The board stopped what the host was doing by itself: a fault (the e-stop input, an estop
+    request from anywhere, bad frames) or a link loss."""

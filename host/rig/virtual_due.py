@@ -47,9 +47,11 @@ def find_binary() -> Path:
 class VirtualDue:
     """One virtual Due process. Use as a context manager, or start() / stop().
 
-    time_scale runs the board clock that many times faster than real time; store is the
-    BlobStore file (standalone trajectory); dac_udp_port receives the DAC tap; max_runtime_s
-    makes the process exit by itself so nothing outlives a crashed test.
+    time_scale runs the board clock that many times faster than real time; store is its flash
+    file (models, boot trajectory; locked while it runs); dac_udp_port receives the DAC tap.
+    The process never outlives this one: it holds the read end of a pipe whose write end only
+    this process has (--parent-pipe), and vents and exits at its end of file, which the kernel
+    delivers however this process ends (kill -9 included). max_runtime_s is a second bound.
     """
 
     def __init__(
@@ -80,14 +82,24 @@ class VirtualDue:
         self._process: subprocess.Popen | None = None
         self._readers: list[threading.Thread] = []
         self._pty_found = threading.Event()
+        self._parent_end: int | None = None  # the pipe's write end (see the class doc)
 
     def start(self) -> str:
         """Start the process and return its pty path once it has printed `pty <path>`."""
-        self._process = subprocess.Popen(
-            self.args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE, text=True, bufsize=1,
-            start_new_session=True,  # its own process group: stop() reaches any child too
-        )
+        child_end, parent_end = os.pipe()  # both close on exec: the child's is passed on explicitly
+        try:
+            self._process = subprocess.Popen(
+                self.args + ["--parent-pipe", str(child_end)], stdin=subprocess.DEVNULL,
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, bufsize=1,
+                pass_fds=(child_end,),
+                start_new_session=True,  # its own process group: stop() reaches any child too
+            )
+        except BaseException:
+            os.close(parent_end)
+            raise
+        finally:
+            os.close(child_end)
+        self._parent_end = parent_end
         for stream, name in ((self._process.stdout, "stdout"), (self._process.stderr, "stderr")):
             reader = threading.Thread(target=self._read_output, args=(stream, name), daemon=True)
             reader.start()
@@ -96,12 +108,15 @@ class VirtualDue:
         while not self._pty_found.wait(0.05):
             if self._process.poll() is not None or time.monotonic() >= deadline:
                 exited = self._process.poll()
-                self.stop()
+                self.stop()  # also waits for the output readers: every line it printed is in
                 reason = (f"exited with code {exited}" if exited is not None
                           else f"printed no 'pty <path>' line within {self.start_timeout_s:g} s")
+                said = [line.split(": ", 1)[1] for line in self.output
+                        if line.startswith("stderr: ") and line.split(": ", 1)[1].strip()]
+                # Its own words first (the one line a command shows), then how it was run.
                 raise VirtualDueError(
-                    f"virtual Due {' '.join(self.args)} {reason}; output:\n"
-                    + "\n".join(self.output[-20:])
+                    (f"{said[0]} ({reason})" if said else f"the virtual Due {reason}")
+                    + f"\ncommand: {' '.join(self.args)}\noutput:\n" + "\n".join(self.output[-20:])
                 )
         return self.pty_path
 
@@ -132,6 +147,9 @@ class VirtualDue:
                 self._process.wait()
         for reader in self._readers:
             reader.join(1.0)
+        if self._parent_end is not None:
+            os.close(self._parent_end)
+            self._parent_end = None
         return self._process.returncode
 
     def _signal_group(self, signum: int) -> None:

@@ -20,13 +20,14 @@ import pytest
 from host.cli import main
 from host.data import load_dataset
 from host.plans import grid_plan, save_plan
+from host.rig import rig_pb2
 from host.rig.client import RigClient
 from host.rig.virtual_due import VirtualDueNotBuilt, find_binary
 from host.simulated_rig import SimulatedRig
 from host.tracking.remote import TrackerServer
 
 TIME_SCALE = 100          # a 5 s dwell takes 50 ms, its settled last second 10 ms
-LINK_TIMEOUT_MS = 25000   # what a session raises the board's 2000 ms to at this scale (250 ms real)
+LINK_TIMEOUT_MS = 25000   # what a session leases instead of the board's 2000 ms at this scale (250 ms real)
 CLI = "import sys; from host.cli import main; sys.exit(main())"
 
 
@@ -162,14 +163,18 @@ def test_sigkill_at_a_random_sample_then_resume_stores_every_planned_sample_once
         process.kill()
     at_kill = stored(run)
     assert at_kill >= kill_at, f"kill at sample {kill_at}"
-    # the killed host cannot vent: the board does, after its link timeout (raised to 250 ms real)
+    # the killed host cannot vent: the board does, after its link timeout (leased: 250 ms real)
     vent, before = rig.wait_for_vent(after=seen - 1)
     assert any(before.codes[:3]), f"kill at sample {kill_at}: the valves were not set"
     # (the latch is stamped a board tick or so after the request that caused it arrived)
     assert vent.board_ms - before.board_ms >= LINK_TIMEOUT_MS - 10
     assert time.monotonic() - killed < 2.0
     with RigClient(rig.port, time_scale=TIME_SCALE) as client:
-        assert client.status().link_lost and list(client.status().digits) == [0, 0, 0]
+        status = client.status()
+        assert status.link_lost and list(status.digits) == [0, 0, 0]
+        # the lease ended with the link loss: the next host finds the configured 2000 ms
+        assert not status.link_timeout_leased and status.link_timeout_ms == 2000
+        assert status.lease_end == rig_pb2.LEASE_END_LINK_LOSS
 
     assert main(resume(run, rig)) == 0
     out = capsys.readouterr().out
@@ -373,7 +378,7 @@ def test_the_export_trains_and_carries_the_metadata_and_the_registered_frame(sta
     assert base.input_unit == "digits"
     comments = "\n".join(base.comments)
     for needed in ("plan: grid", "sha256", "robot: the standing simulated rig's robot",
-                   "plan limits 82 82 82", "board: virtual-due, firmware", "protocol 1",
+                   "plan limits 82 82 82", "board: virtual-due, firmware", "protocol 2",
                    f"tracker: {rig.tracker} (frame simulated)", "sampling: fixed dwell 5 s",
                    "registered from simulated"):
         assert needed in comments, needed

@@ -109,14 +109,19 @@ def test_set_digits_hold_keeps_them_through_several_link_timeouts(start_rig, cap
     assert not board_status(rig.due.pty_path).link_lost
 
 
-def test_set_digits_reports_clamping_and_refuses_extra_channels(due, capsys):
+def test_set_digits_reports_clamping_and_wants_one_digit_per_channel(due, capsys):
     code, out, _ = run(capsys, "set-digits", "100", "10", "10", "--port", due.due.pty_path,
                        "--json")
     record = json.loads(out)
     assert code == 0 and record["digits"] == [82, 10, 10] and record["clamped"]
-    code, _, err = run(capsys, "set-digits", "1", "2", "3", "4", "--port", due.due.pty_path)
-    assert code == 2
-    assert one_error_line(err) == "error: set-digits: 4 digits given, the board has 3 channels"
+    latches = len(due.tap.latches())
+    for digits in (["1", "2", "3", "4"], ["1", "2"]):  # 1 2 used to apply 1 2 0
+        code, _, err = run(capsys, "set-digits", *digits, "--port", due.due.pty_path)
+        assert code == 2
+        assert one_error_line(err) == (f"error: set-digits: {len(digits)} digit(s) given "
+                                       f"({' '.join(digits)}), the board has 3 channels: give one "
+                                       "per channel, channel 0 first (D0 D1 D2)")
+    assert len(due.tap.latches()) == latches  # nothing moved
     code, _, err = run(capsys, "set-digits", "256", "--port", due.due.pty_path)
     assert code == 2 and "'256' is not a digit 0-255" in one_error_line(err)
 
