@@ -127,11 +127,17 @@ class SimulatedRig:
 
     # ------------------------------------------------------------------ life cycle
     def start(self) -> "SimulatedRig":
-        self._due.start()
-        self._tap.wait_for(lambda latch: True, timeout=5.0)  # the boot latch (all zero)
-        first = self._tap.latches()[0]
-        zero = np.array([first.codes[:self.channels]], dtype=float)
-        self._tip = call_robot(self.robot, zero, self.robot_name)[0]
+        """Start the virtual Due and ask the robot for its tip at rest; a robot that fails
+        stops everything started (the caller gets the RobotError, no process is left)."""
+        try:
+            self._due.start()
+            self._tap.wait_for(lambda latch: True, timeout=5.0)  # the boot latch (all zero)
+            first = self._tap.latches()[0]
+            zero = np.array([first.codes[:self.channels]], dtype=float)
+            self._tip = call_robot(self.robot, zero, self.robot_name)[0]
+        except BaseException:
+            self.close()
+            raise
         self._stepped_s = first.board_ms / 1000.0
         return self
 

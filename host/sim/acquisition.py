@@ -66,14 +66,15 @@ def simulate_run(plan, robot=None, noise_sigma_mm=0.7, seed=0, settled_s=SETTLED
     the plan's highest limit): digits, steady readings with noise, the plan's tags as columns,
     comments naming the frame, the plan and the robot."""
     from host.data import Dataset, input_names, output_names
+    from host.plans import PlanError
     from host.sim.module import PneumaticModule
 
     if robot is None:
         robot = PneumaticModule(max_digit=max(plan.limits))
     n_inputs = getattr(robot, "n_inputs", None) or getattr(getattr(robot, "__self__", None), "n_inputs", None)
     if n_inputs is not None and n_inputs != plan.n_channels:
-        raise ValueError(f"{plan.source or 'plan'}: {plan.n_channels} channels, the simulated robot has "
-                         f"{n_inputs} inputs")
+        raise PlanError(f"{plan.source or 'plan'}: {plan.n_channels} channels, the simulated robot has "
+                        f"{n_inputs} inputs")
     if hasattr(robot, "reset"):
         robot.reset()
     readings, _ = dwell_readings(robot, plan.digits, plan.dwell_s, settled_s, noise_sigma_mm, seed,
