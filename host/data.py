@@ -35,6 +35,10 @@ _UNITS_COMMENT = re.compile(r"units\s*:\s*(.*?)\s*\Z", re.IGNORECASE)
 INPUT_UNITS = ("digits", "steps", "mm")
 WHOLE_NUMBER_UNITS = ("digits", "steps")
 MAX_DIGIT = 255  # 8-bit valve set-points (TLC5628)
+# Every number a data set, a targets file or a small table carries is an input or a position in
+# mm: anything beyond a kilometre is a typo or a unit error, and values near the float range
+# overflow the fit (1e308 hung numpy's pinv; 1e200 failed only when the model was stored).
+MAX_MAGNITUDE = 1e6
 BYTE_ORDER_MARK = "\ufeff"
 
 
@@ -220,6 +224,12 @@ def _parse_float_column(column: np.ndarray, name: str, line_numbers: np.ndarray,
             row = int(np.argmax(bad))
             raise DataError(source, int(line_numbers[row]),
                             f"column {name!r}: {str(column[row])!r} is not a finite number")
+        bad = np.abs(values) > MAX_MAGNITUDE
+        if bad.any():
+            row = int(np.argmax(bad))
+            raise DataError(source, int(line_numbers[row]),
+                            f"column {name!r}: {str(column[row])!r} is beyond +-{MAX_MAGNITUDE:g} "
+                            "(inputs and mm: a typo or a unit error?)")
     return values
 
 

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from host.data import MAX_MAGNITUDE
+
 
 def read_number_table(path, columns, error, rows_name="data rows", text_column=None):
     """(values (n, len(columns)) float, line number of each row, the `text_column` of each row
@@ -47,6 +49,9 @@ def read_number_table(path, columns, error, rows_name="data rows", text_column=N
             if not np.isfinite(value):
                 raise error(f"{path}, line {number}: {name} {row[index].strip()!r} is not a "
                             "finite number")
+            if abs(value) > MAX_MAGNITUDE:
+                raise error(f"{path}, line {number}: {name} {row[index].strip()!r} is beyond "
+                            f"+-{MAX_MAGNITUDE:g} (a typo or a unit error?)")
             parsed.append(value)
         values.append(parsed)
         numbers.append(number)

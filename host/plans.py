@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -47,6 +48,9 @@ TAG_COLUMNS = ("pattern", "level", "visit")
 NOT_APPLICABLE = -1
 GRID_ORDERS = ("product", "shuffled")
 MAX_DIGIT = 255
+# The most steps a plan may have: 1,000,000 samples of 5 s are two months at the robot, and the
+# plan's arrays (digits and tags) about 50 MB; host simulate caps its data sets the same.
+MAX_PLAN_STEPS = 1_000_000
 
 
 class PlanError(ValueError):
@@ -186,6 +190,13 @@ def _tags(n, pattern, level=NOT_APPLICABLE, visit=NOT_APPLICABLE):
             np.broadcast_to(visit, (n,)).astype(np.int64))
 
 
+def _check_steps(steps: int, what: str) -> None:
+    """Refuse a plan of more than MAX_PLAN_STEPS before any array is made (Python integers: a
+    count like 4^20 does not overflow)."""
+    if steps > MAX_PLAN_STEPS:
+        raise PlanError(f"{what} give {steps:,} steps; a plan holds at most {MAX_PLAN_STEPS:,}")
+
+
 def grid_plan(limits, levels=20, order="product", seed=None, dwell_s=5.0, actuator="silicone"):
     """The permutation grid from 0 to each channel's limit (``levels`` per channel or one count
     for all), in product order (the thesis' run: the last channel changes fastest) or shuffled."""
@@ -193,6 +204,8 @@ def grid_plan(limits, levels=20, order="product", seed=None, dwell_s=5.0, actuat
     if order not in GRID_ORDERS:
         raise PlanError(f"grid order must be one of {', '.join(GRID_ORDERS)}, got {order!r}")
     per_channel = _levels_per_input(levels, len(limits))
+    _check_steps(math.prod(int(v) for v in per_channel),
+                 f"{' x '.join(map(str, per_channel))} grid levels on {len(limits)} channels")
     U = permutation_grid(np.zeros(len(limits)), limits, per_channel, integer=True)
     if order == "shuffled":
         U = U[np.random.default_rng(seed).permutation(len(U))]
@@ -203,6 +216,8 @@ def grid_plan(limits, levels=20, order="product", seed=None, dwell_s=5.0, actuat
 def random_plan(limits, samples=8000, seed=None, dwell_s=5.0, actuator="silicone"):
     """``samples`` uniformly random integer digits, 0..limit per channel."""
     limits = _plan_limits(limits)
+    if _is_int(samples):
+        _check_steps(int(samples), f"{int(samples):,} random samples")
     U = uniform_random(np.zeros(len(limits)), limits, samples, integer=True, seed=seed)
     return Plan(U, *_tags(len(U), "random"), kind="random", limits=limits, dwell_s=dwell_s,
                 parameters={"samples": int(samples)}, seed=seed, actuator=actuator)
@@ -254,6 +269,11 @@ def repeatability_plan(limits, points=9, visits=20, seed=None, random_levels=20,
     limits = _plan_limits(limits)
     if not _is_int(visits) or visits < 2:
         raise PlanError(f"repeatability needs at least 2 visits per point, got {visits!r}")
+    if _is_int(random_levels) and _is_int(points):
+        _check_steps(int(random_levels) ** len(limits),
+                     f"{random_levels} random levels on {len(limits)} channels (the pool of random inputs)")
+        _check_steps(2 * int(visits) * (len(chosen) if chosen is not None else int(points)),
+                     f"{points} points x {visits} visits")
     rng = np.random.default_rng(seed)
     if chosen is None:
         chosen = repeatability_points(limits, points, random_levels, seed=rng)
@@ -288,6 +308,7 @@ def pattern_plan(limits, levels=11, dwell_s=5.0, actuator="silicone"):
     n = len(limits)
     if not _is_int(levels) or levels < 2:
         raise PlanError(f"pattern levels must be an integer >= 2, got {levels!r}")
+    _check_steps(int(levels) * (1 + 2 * n), f"{levels} levels per pattern on {n} channels")
     ramps = grid_axes(np.zeros(n), limits, levels, integer=True)
     patterns = [("elongation", list(range(n)))]
     if n >= 2:

@@ -84,6 +84,8 @@ def main(argv=None):
         _say(f"error: {_os_error_line(exc, args)}")
         return EXIT_BAD_INPUT
     except Stopped as stop:
+        if stop.command is None and getattr(args, "command", None):
+            stop.command = f"host {args.command}"
         _say(stop.line())
         return stop.exit_code
     except KeyboardInterrupt:  # signals not handled here (not the main thread): Ctrl-C all the same

@@ -109,8 +109,8 @@ def _open_tracker(spec, simulated):
     from host.tracking.select import open_tracker
     try:
         tracker = open_tracker(spec, simulated)
-    except TrackerError as error:
-        raise CommandError(f"--tracker {spec}: {error}") from None
+    except TrackerError as error:  # one line, however many the tracker's library wrote
+        raise CommandError(f"--tracker {spec}: {' '.join(str(error).split())}") from None
     if tracker is None:
         yield None, "external capture (host import-c3d --frame names it)"
         return
@@ -118,7 +118,7 @@ def _open_tracker(spec, simulated):
         try:
             tracker.read()
         except TrackerError as error:
-            raise CommandError(f"--tracker {spec}: {error}") from None
+            raise CommandError(f"--tracker {spec}: {' '.join(str(error).split())}") from None
         yield tracker, tracker.frame
     finally:
         if tracker is not simulated:

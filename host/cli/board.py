@@ -18,7 +18,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from host.cli.bringup import board_command
-from host.cli.common import CommandError, finite_float, non_negative_float, positive_float
+from host.cli.common import CommandError, finite_float, noise_mm, out_folder, positive_float
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 FIRMWARE_MODEL_DIR = REPO_ROOT / "firmware" / "model"
@@ -47,9 +47,7 @@ def board_image(path):
 def export_c_source(model_path, out_dir):
     from host.board_model.c_source import write_c_source
     image = board_image(model_path)
-    out_dir = Path(out_dir)
-    if not out_dir.is_dir():
-        raise CommandError(f"--out {out_dir}: not a folder")
+    out_dir = out_folder(out_dir)  # made with its parents when missing
     path = write_c_source(image, out_dir, [f"exported from {Path(model_path).name}"])
     return image, path
 
@@ -196,7 +194,7 @@ def add_simulated_rig_arguments(parser, default_time_scale=None):
                        help=f"the simulated robot on the DAC outputs: a callable mapping digits "
                             f"(n x N) to tip positions (n x 3, mm), called in time order "
                             f"(default {DEFAULT_ROBOT}; with memory: host.sim.memory:calibrated_module)")
-    group.add_argument("--noise", type=non_negative_float, default=DEFAULT_NOISE_MM, metavar="MM",
+    group.add_argument("--noise", type=noise_mm, default=DEFAULT_NOISE_MM, metavar="MM",
                        help=f"simulated tracker noise sigma per axis, mm (default {DEFAULT_NOISE_MM})")
     group.add_argument("--dropout", type=_probability, default=0.0, metavar="P",
                        help="chance that a simulated tracker reading is missing (default 0)")

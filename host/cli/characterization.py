@@ -6,7 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
-from host.cli.common import CommandError, non_negative_float, out_path, positive_float, positive_int
+from host.cli.common import (CommandError, int_in_range, noise_mm, out_path, positive_float,
+                             positive_int)
+
+MAX_CHANNELS = 8  # the TLC5628's outputs: a plan for more could never run on the board
 
 
 def _non_negative_int(text):
@@ -45,10 +48,15 @@ def _rig(args):
     """(channels, limits, dwell, settings) from --channels/--limits/--dwell over the settings."""
     settings = _settings(args)
     if args.limits:
-        channels = args.channels or (len(args.limits) if len(args.limits) > 1 else settings.channels)
+        # The channel count comes from --channels or the settings, never from how many limits
+        # were typed: --limits 10 20 on a 3-channel rig is a mistake, not a 2-channel plan.
+        channels = args.channels or settings.channels
         limits = args.limits * channels if len(args.limits) == 1 else args.limits
         if len(limits) != channels:
-            raise CommandError(f"--limits: {len(limits)} values for {channels} channels (give one, or one per channel)")
+            source = "--channels" if args.channels else (args.settings or "the default rig settings")
+            raise CommandError(f"--limits {' '.join(map(str, args.limits))}: {len(limits)} values "
+                               f"for {channels} channels ({source}); give one, or one per channel "
+                               "(--channels N for another count)")
     else:
         channels = args.channels or settings.channels
         limits = list(settings.limits) if channels == settings.channels else [settings.limits[0]] * channels
@@ -218,7 +226,9 @@ def _rig_options(p, with_out=True):
                    "line); default: the built-in ones for --actuator")
     p.add_argument("--actuator", choices=["silicone", "mckibben"],
                    help="module type for the defaults: limit 82 / 117 digits, dwell 5 / 2 s (default silicone)")
-    p.add_argument("--channels", type=positive_int, help="valve channels (default: the settings', 3)")
+    p.add_argument("--channels", type=int_in_range(1, MAX_CHANNELS), metavar="N",
+                   help=f"valve channels, 1..{MAX_CHANNELS} (the board's DAC outputs; default: "
+                        "the settings', 3)")
     p.add_argument("--limits", type=_limit, nargs="+", metavar="D",
                    help="highest digit, one for every channel or one per channel (default: the settings')")
     p.add_argument("--dwell", type=positive_float, metavar="S",
@@ -295,7 +305,7 @@ def register(sub):
     p.add_argument("plan", metavar="PLAN")
     p.add_argument("--memory", action="store_true",
                    help="the module with the calibrated hysteresis and creep (default: memoryless)")
-    p.add_argument("--noise", type=non_negative_float, default=0.7, metavar="MM",
+    p.add_argument("--noise", type=noise_mm, default=0.7, metavar="MM",
                    help="tracker noise sigma per axis and sample, mm (default 0.7, the Aurora's RMS)")
     p.add_argument("--settled", type=positive_float, default=1.0, metavar="S",
                    help="the steady reading averages the last S seconds of each dwell (default 1)")

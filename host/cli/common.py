@@ -30,10 +30,34 @@ def write_columns(path, names, values, integer=False):
             writer.writerow([str(int(v)) for v in row] if integer else [repr(float(v)) for v in row])
 
 
+# ----------------------------------------------------------------------------- the trained workspace
+OUTSIDE_FACTOR = 3.0  # predicted error above 3 x the model's validation error, or above 2 mm:
+OUTSIDE_MIN_MM = 2.0  # the target lies outside what the model was trained on
+
+
+def outside_threshold_mm(metadata) -> float:
+    """The predicted tip error (mm) above which a target counts as outside the trained
+    workspace (host play --dry-run, host ik), from the model file's validation error."""
+    return max(OUTSIDE_MIN_MM, OUTSIDE_FACTOR * (metadata.get("validation_forward_mm") or 0.0))
+
+
 # ----------------------------------------------------------------------------- output paths
+# Writability is tried, not asked: os.access says yes to root everywhere (CI runs as root),
+# also on /proc or a read-only file system, where the work would fail only at its end.
+def _probe_folder(folder: Path, path: Path, flag: str) -> None:
+    """Create and remove a file in `folder`; CommandError naming `path` when it cannot."""
+    import tempfile
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-", delete=True):
+            pass
+    except OSError as error:
+        raise CommandError(f"{path}: {flag}: cannot write in {folder} ({error.strerror or error})") from None
+
+
 def out_path(path, flag="--out", inputs=()):
-    """An output file path, checked before any work: its folder exists and is writable, the
-    path is not a folder itself, nor a file that cannot be overwritten, nor one of `inputs`."""
+    """An output file path, checked before any work: its folder exists and takes a file, the
+    path is not a folder itself, nor a device or pipe (/dev/full, say; /dev/null is fine), nor
+    a file that cannot be overwritten, nor one of `inputs`."""
     path = Path(path)
     for source in inputs:
         if path.exists() and Path(source).exists() and path.samefile(source):
@@ -45,16 +69,25 @@ def out_path(path, flag="--out", inputs=()):
         raise CommandError(f"{path}: output folder {folder} does not exist")
     if not folder.is_dir():
         raise CommandError(f"{path}: {folder} is not a folder")
-    if path.exists() and not os.access(path, os.W_OK):
-        raise CommandError(f"{path}: {flag} exists and cannot be overwritten")
-    if not path.exists() and not os.access(folder, os.W_OK | os.X_OK):
-        raise CommandError(f"{path}: output folder {folder} is not writable")
+    if path.exists():
+        if not path.is_file() and os.path.realpath(path) != os.devnull:
+            raise CommandError(f"{path}: {flag} is not a regular file (a device or a pipe); "
+                               "give a file name")
+        try:
+            with open(path, "ab"):
+                pass
+        except OSError as error:
+            raise CommandError(f"{path}: {flag} exists and cannot be overwritten "
+                               f"({error.strerror or error})") from None
+    else:
+        _probe_folder(folder, path, flag)
     return path
 
 
-def out_folder(path, flag="--out", files=()):
-    """An output folder, checked before any work: it is a folder or can be created (its
-    nearest existing parent is a writable folder), and none of `files` in it is a folder."""
+def out_folder(path, flag="--out", files=(), create=True):
+    """An output folder, made (with its parents) before any work and tried with a probe file;
+    none of `files` in it may be a folder. create=False checks what can be checked without
+    making anything (a command that still validates its input calls it again after)."""
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise CommandError(f"{path}: {flag} is an existing file; give a folder")
@@ -63,11 +96,16 @@ def out_folder(path, flag="--out", files=()):
         existing = existing.parent
     if not existing.is_dir():
         raise CommandError(f"{path}: {existing} is a file, so {flag} cannot be created")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise CommandError(f"{path}: {existing} is not writable")
     for name in files:
         if (path / name).is_dir():
             raise CommandError(f"{path / name}: is a folder; {flag} must not hold a folder named {name}")
+    if not create:
+        return path
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise CommandError(f"{path}: {flag}: cannot create the folder ({error.strerror or error})") from None
+    _probe_folder(path, path, flag)
     return path
 
 
@@ -93,6 +131,25 @@ def non_negative_float(text):
     v = finite_float(text)
     if v < 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be a number >= 0")
+    return v
+
+
+MAX_NOISE_MM = 1000.0  # tracker noise beyond a metre is no tracker; 1e308 overflowed the draw
+
+
+def noise_mm(text):
+    """Argument type: a tracker noise sigma in mm, 0..MAX_NOISE_MM."""
+    v = non_negative_float(text)
+    if v > MAX_NOISE_MM:
+        raise argparse.ArgumentTypeError(f"{text!r} mm is above the {MAX_NOISE_MM:g} mm a "
+                                         "simulated tracker takes")
+    return v
+
+
+def positive_noise_mm(text):
+    v = noise_mm(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
     return v
 
 

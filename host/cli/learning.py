@@ -9,8 +9,9 @@ import numpy as np
 
 from host.cli.common import (TRAJECTORY_SHAPES, CommandError, add_trajectory_shape_arguments,
                              fraction, fraction_up_to_one, int_in_range, int_list_up_to, n_jobs,
-                             non_negative_float, out_folder, out_path, positive_float,
-                             positive_int, random_seed, trajectory_shape_from_args, write_columns)
+                             noise_mm, out_folder, out_path, outside_threshold_mm, positive_int,
+                             positive_noise_mm, random_seed, trajectory_shape_from_args,
+                             write_columns)
 from host.data import INPUT_UNITS
 from host.learn.limits import MAX_CLUSTERS, MAX_ORDER
 
@@ -197,9 +198,22 @@ def cmd_ik(args):
         low, high = est.scaling_.input_min, est.scaling_.input_max
         U = np.clip(np.round(U), np.ceil(low), np.floor(high))
     names_out = meta.get("input_names") or [f"u{i}" for i in range(U.shape[1])]
-    write_columns(out, names_out, U, integer=integer)
+    # The play --dry-run rule: a target whose predicted tip at these inputs misses it by more
+    # than the model's own error lies outside what the model was trained on.
+    threshold = outside_threshold_mm(meta)
+    outside = np.linalg.norm(est.predict(U) - S, axis=1) > threshold
+    with open(out, "w", newline="") as handle:
+        handle.write(",".join([*names_out, "outside"]) + "\n")
+        for row, flag in zip(U, outside):
+            cells = [str(int(v)) for v in row] if integer else [repr(float(v)) for v in row]
+            handle.write(",".join([*cells, str(int(flag))]) + "\n")
     kind = f"integer set-points ({unit})" if integer else f"inputs ({input_unit_label(unit)})"
-    print(f"wrote {len(U)} {kind} to {out}")
+    print(f"wrote {len(U)} {kind} to {out} (column outside: 1 where the target lies outside "
+          "the trained workspace)")
+    if outside.any():
+        print(f"warning: {int(outside.sum())} of {len(U)} targets lie outside the trained "
+              f"workspace (the model's tip at the written inputs misses them by more than "
+              f"{threshold:.2f} mm); column outside flags them", file=sys.stderr)
     if unit is None and not args.raw:
         print("note: the model records no input unit, so the inputs are written as they come; "
               "--input-units digits (or steps) writes integers")
@@ -234,7 +248,7 @@ def cmd_study(args):
     from host.data import DataError, input_unit_label, input_unit_to_pa, load_dataset
     from host.study import StudyError, fittable_combinations, markdown_table, run_study, write_outputs
 
-    out = out_folder(args.out, files=STUDY_FILES)
+    out_folder(args.out, files=STUDY_FILES, create=False)
     ds = load_dataset(args.data, min_rows=2, input_unit=args.input_units)
     try:
         fittable_combinations(len(ds), ds.n_inputs, args.clusters, args.orders,
@@ -242,6 +256,7 @@ def cmd_study(args):
     except StudyError as error:
         raise DataError(ds.source, None, f"{error} (--clusters {_listed(args.clusters)}, "
                         f"--orders {_listed(args.orders)})") from None
+    out = out_folder(args.out, files=STUDY_FILES)  # made and tried now, before the study runs
     result = run_study(ds.inputs, ds.outputs, args.clusters, args.orders, n_splits=args.splits,
                        train_fraction=args.train_fraction, seed=args.seed, select=args.select,
                        neighbourhood=args.neighbourhood,
@@ -309,9 +324,9 @@ def register(sub):
     p.add_argument("--samples", type=int_in_range(1, MAX_SAMPLES), default=8000,
                    help="random samples (default 8000)")
     noise = p.add_mutually_exclusive_group()
-    noise.add_argument("--noise", type=non_negative_float, default=0.0, metavar="MM",
+    noise.add_argument("--noise", type=noise_mm, default=0.0, metavar="MM",
                        help="Gaussian tracker noise sigma per axis in mm (default 0)")
-    noise.add_argument("--noise-94-within", type=positive_float, metavar="MM",
+    noise.add_argument("--noise-94-within", type=positive_noise_mm, metavar="MM",
                        help="set sigma so 94%% of samples lie within +-MM per axis (thesis: 6)")
     p.add_argument("--seed", type=random_seed, default=0)
     p.add_argument("--out", required=True, metavar="PATH")

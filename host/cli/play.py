@@ -10,11 +10,9 @@ from host.cli.board import (add_rig_arguments, add_simulated_rig_arguments, boar
                             load_model_and_id, open_rig)
 from host.cli.bringup import board_command
 from host.cli.common import (TRAJECTORY_SHAPES, CommandError, add_trajectory_shape_arguments,
-                             positive_int, trajectory_shape_from_args)
+                             outside_threshold_mm, positive_int, trajectory_shape_from_args)
 
 DEFAULT_DWELL_MS = 5000
-OUTSIDE_FACTOR = 3.0  # predicted error above 3 x the model's validation error, or above 2 mm:
-OUTSIDE_MIN_MM = 2.0  # the target lies outside what the model was trained on
 
 
 def trajectory_from_args(args):
@@ -47,8 +45,7 @@ def host_solution(estimator, targets, limits):
 def dry_run(args, trajectory, estimator, image, metadata, limits, run):
     """Predictions of every mode, before anything moves: printed and written to dry_run.csv."""
     from host.board_model import BoardReference
-    validation = metadata.get("validation_forward_mm") or 0.0
-    outside_mm = max(OUTSIDE_MIN_MM, OUTSIDE_FACTOR * validation)
+    outside_mm = outside_threshold_mm(metadata)
     rows = []
     for mode in modes_of(args):
         if mode == "standalone":
@@ -94,7 +91,7 @@ def _open_tracker(args, rig):
         tracker = open_tracker(spec, rig.tracker if rig is not None else None)
         tracker.read()
     except TrackerError as error:
-        raise CommandError(f"--tracker {spec}: {'; '.join(str(error).splitlines())}") from None
+        raise CommandError(f"--tracker {spec}: {' '.join(str(error).split())}") from None
     return tracker
 
 

@@ -123,7 +123,7 @@ def test_plan_defaults_follow_the_actuator_and_per_channel_limits(tmp_path, caps
                        "--out", tmp_path / "r.csv")
     assert code == 0 and "100 samples x 2 s = 3 min 20 s" in out and "limits 117 117 117" in out
     code, out, _ = run(capsys, "plan", "grid", "--levels", "3", "2", "--limits", "82", "41",
-                       "--out", tmp_path / "g.csv")
+                       "--channels", "2", "--out", tmp_path / "g.csv")
     assert code == 0
     plan = load_plan(tmp_path / "g.csv")
     assert plan.n_channels == 2 and plan.digits.max(axis=0).tolist() == [82, 41] and len(plan) == 6
@@ -134,7 +134,20 @@ def test_plan_defaults_follow_the_actuator_and_per_channel_limits(tmp_path, caps
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["plan", "grid", "--limits", "82", "82", "--channels", "3"], "--limits: 2 values for 3 channels"),
+    (["plan", "grid", "--limits", "82", "82", "--channels", "3"],
+     "--limits 82 82: 2 values for 3 channels (--channels); give one, or one per channel"),
+    # it used to make a 2-channel plan without saying so
+    (["plan", "grid", "--levels", "4", "--limits", "10", "20"],
+     "--limits 10 20: 2 values for 3 channels (the default rig settings); give one, or one per "
+     "channel (--channels N for another count)"),
+    (["plan", "grid", "--levels", "4", "--channels", "20"], "'20' must be an integer from 1 to 8"),
+    (["plan", "grid", "--levels", "200", "--channels", "8"],
+     "200 x 200 x 200 x 200 x 200 x 200 x 200 x 200 grid levels on 8 channels give "
+     "2,560,000,000,000,000,000 steps; a plan holds at most 1,000,000"),
+    (["plan", "random", "--samples", "1000000000"],
+     "1,000,000,000 random samples give 1,000,000,000 steps; a plan holds at most 1,000,000"),
+    (["plan", "repeatability", "--random-levels", "100", "--channels", "8"],
+     "steps; a plan holds at most 1,000,000"),
     (["plan", "grid", "--levels", "3", "3"], "--levels: 2 counts for 3 channels"),
     (["plan", "grid", "--limits", "0"], "a limit must be at least 1"),
     (["plan", "grid", "--levels", "30", "--limits", "10"], "do not fit as distinct integers"),

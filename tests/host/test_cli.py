@@ -80,11 +80,12 @@ def test_trajectory_ik_fk_round_trip(trained, tmp_path, capsys):
     code, out, _ = run(capsys, "ik", model, targets, "--out", inputs)
     assert code == 0 and "integer set-points (digits)" in out
     lines = inputs.read_text().splitlines()
-    assert lines[0] == "u0,u1,u2" and len(lines) == 48
-    digits = np.array([[int(v) for v in l.split(",")] for l in lines[1:]])  # integers, no decimals
-    assert digits.min() >= 0 and digits.max() <= 82
+    assert lines[0] == "u0,u1,u2,outside" and len(lines) == 48
+    rows = np.array([[int(v) for v in l.split(",")] for l in lines[1:]])  # integers, no decimals
+    digits = rows[:, :3]
+    assert digits.min() >= 0 and digits.max() <= 82 and not rows[:, 3].any()
     assert run(capsys, "ik", model, targets, "--raw", "--out", raw)[0] == 0
-    floats = np.loadtxt(raw, delimiter=",", skiprows=1)
+    floats = np.loadtxt(raw, delimiter=",", skiprows=1)[:, :3]
     np.testing.assert_array_equal(np.clip(np.round(floats), 0, 82), digits)
     assert run(capsys, "fk", model, inputs, "--out", reached)[0] == 0
     predicted = np.loadtxt(reached, delimiter=",", skiprows=1)
@@ -268,18 +269,16 @@ def test_every_output_path_is_checked_before_the_work_starts(argv, message, trai
     one_error_line(code, err, message.format(**files))
 
 
-def test_unwritable_output_folder_is_refused_before_the_work(trained, tmp_path, capsys, no_work,
-                                                            monkeypatch):
-    # os.access is what the check asks; faked here because the tests may run as root, who may
-    # write anywhere
-    import host.cli.common
-
+def test_unwritable_output_folder_is_refused_before_the_work(trained, tmp_path, capsys, no_work):
+    # Tried, not asked: os.access says yes to root (CI runs as root) even where nobody may
+    # write, so /proc, where a study used to fail only after it had run, is the test.
     _, data, _ = trained
-    monkeypatch.setattr(host.cli.common.os, "access", lambda path, mode: Path(path) != tmp_path)
-    code, _, err = run(capsys, "train", data, "--out", tmp_path / "m.json")
-    one_error_line(code, err, f"output folder {tmp_path} is not writable")
-    code, _, err = run(capsys, "study", data, "--out", tmp_path / "new" / "study")
-    one_error_line(code, err, f"{tmp_path / 'new' / 'study'}: {tmp_path} is not writable")
+    code, _, err = run(capsys, "train", data, "--out", "/proc/self/m.json")
+    one_error_line(code, err, "/proc/self/m.json: --out: cannot write in /proc/self")
+    code, _, err = run(capsys, "study", data, "--out", "/proc/x")
+    one_error_line(code, err, "/proc/x: --out: cannot create the folder")
+    code, _, err = run(capsys, "simulate", "module", "--out", "/dev/full")
+    one_error_line(code, err, "/dev/full: --out is not a regular file (a device or a pipe)")
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -319,6 +318,41 @@ def test_fk_far_outside_the_trained_range_warns_with_the_count_of_clamped_rows(t
     inside.write_text("u0,u1,u2\n10,20,30\n40,41,42\n")
     code, _, err = run(capsys, "fk", model, inside, "--out", tmp_path / "tips.csv")
     assert code == 0 and err == ""
+
+
+def test_ik_far_outside_the_trained_workspace_warns_and_flags_the_rows(trained, tmp_path, capsys):
+    _, _, model = trained
+    targets = tmp_path / "far.csv"
+    targets.write_text("x,y,z\n0,0,-185\n1000,1000,1000\n10,5,-190\n-900,0,-185\n")
+    code, out, err = run(capsys, "ik", model, targets, "--out", tmp_path / "u.csv")
+    assert code == 0  # it used to write 82,0,82 without a word
+    assert err.startswith("warning: 2 of 4 targets lie outside the trained workspace") and \
+        "column outside flags them" in err and err.count("\n") == 1
+    flags = [line.split(",")[-1] for line in (tmp_path / "u.csv").read_text().splitlines()]
+    assert flags == ["outside", "0", "1", "0", "1"]
+    targets.write_text("x,y,z\n0,0,-185\n-1e30,0,0\n")
+    code, _, err = run(capsys, "ik", model, targets, "--out", tmp_path / "v.csv")
+    one_error_line(code, err, f"{targets}, line 3: column 'x': '-1e30' is beyond +-1e+06")
+    assert not (tmp_path / "v.csv").exists()
+
+
+def test_a_huge_number_in_any_numeric_column_is_refused_before_any_work(trained, tmp_path, capsys):
+    data = tmp_path / "data.csv"
+    data.write_text("u0,u1,u2,x,y,z\n" + "".join(f"{i},{i},{i},1,2,-150\n" for i in range(40))
+                    + "3,3,3,1e308,2,-150\n")
+    for argv in (["train", data, "--out", tmp_path / "m.json"],
+                 ["study", data, "--out", tmp_path / "study"]):
+        code, _, err = run(capsys, *argv)  # train used to hang in numpy's pinv
+        one_error_line(code, err, f"{data}, line 42: column 'x': '1e308' is beyond +-1e+06 "
+                       "(inputs and mm: a typo or a unit error?)")
+    assert not (tmp_path / "m.json").exists() and not (tmp_path / "study").exists()
+    pairs = tmp_path / "pairs.csv"
+    pairs.write_text("digit,bar\n0,0\n41,1e200\n82,0.5\n")
+    code, _, err = run(capsys, "calibrate", pairs, "--out", tmp_path / "rig.json")
+    one_error_line(code, err, f"{pairs}, line 3: bar '1e200' is beyond +-1e+06")
+    code, _, err = run(capsys, "simulate", "module", "--noise", "1e308", "--out", tmp_path / "d.csv")
+    one_error_line(code, err, "argument --noise: '1e308' mm is above the 1000 mm a simulated "
+                   "tracker takes")  # an OverflowError traceback before
 
 
 def test_fk_refuses_inputs_in_another_unit_than_the_model(trained, tmp_path, capsys):
