@@ -129,8 +129,11 @@ def info_summary(info, model_path=None) -> list[str]:
     origin = {rig_pb2.MODEL_NONE: "none", rig_pb2.MODEL_COMPILED_IN: "compiled in",
               rig_pb2.MODEL_UPLOADED: "uploaded (until the next reset)",
               rig_pb2.MODEL_PERSISTED: "uploaded and persisted in flash"}.get(info.model_origin, "?")
+    from host.rig.client import PROTOCOL_VERSION
+    older = (f" (this host speaks protocol {PROTOCOL_VERSION}: update the firmware)"
+             if info.protocol_version < PROTOCOL_VERSION else "")
     lines = [f"board {info.board_id}: firmware {info.firmware_version}, protocol "
-             f"{info.protocol_version}, {info.channel_count} channels",
+             f"{info.protocol_version}{older}, {info.channel_count} channels",
              f"model {info.model_id.hex() or '-'} ({origin}): {info.model_clusters} clusters, "
              f"{info.model_tree_nodes} tree nodes"]
     if info.model_refine_order:
@@ -144,7 +147,9 @@ def info_summary(info, model_path=None) -> list[str]:
         wanted = read_model_document(model_path)["model_id"]
         lines.append(f"  {'runs' if info.model_id.hex() == wanted else 'does NOT run'} "
                      f"{model_path} ({wanted})")
-    lines.append(f"limits: max digit {list(info.max_digit)}, link timeout {info.link_timeout_ms} ms")
+    lines.append(f"limits: max digit {list(info.max_digit)}, link timeout {info.link_timeout_ms} ms"
+                 + (f" (leased; configured {info.configured_link_timeout_ms} ms)"
+                    if info.link_timeout_leased else ""))
     lines.append(f"storage: {'yes, models up to ' + str(info.model_capacity) + ' bytes' if info.persistent_storage else 'none'}; "
                  f"e-stop input {'wired' if info.estop_input else 'none'}; "
                  f"watchdog reset {'yes' if info.watchdog_reset else 'no'}")

@@ -24,7 +24,8 @@ def board_command(func):
         try:
             return func(args)
         except (RigException, VirtualDueError) as error:
-            raise CommandError("; ".join(str(error).splitlines())) from error
+            lines = str(error).splitlines() + list(getattr(error, "__notes__", ()))
+            raise CommandError("; ".join(lines)) from error
     return run
 
 

@@ -346,7 +346,10 @@ class RigClient:
             raise ValueError("a link-timeout lease must be positive board ms")
         info = self._call("set_limits", rig_pb2.SetLimits(link_timeout_lease_ms=ms))
         if not info.link_timeout_leased:  # a protocol-1 board skips the unknown field
-            raise RigError("set_limits", rig_pb2.ERR_UNSUPPORTED)
+            error = RigError("set_limits", rig_pb2.ERR_UNSUPPORTED)
+            error.add_note(f"the board speaks protocol {info.protocol_version}; a link-timeout "
+                           f"lease needs protocol {PROTOCOL_VERSION} (update its firmware)")
+            raise error
         return info
 
     def end_link_timeout_lease(self) -> rig_pb2.Info:

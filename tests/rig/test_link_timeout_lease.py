@@ -133,8 +133,10 @@ def test_a_board_of_protocol_1_is_told_apart(fake_board):
     board = fake_board()  # answers set_limits with an Info that says nothing of a lease
     client = RigClient(board.path, timeout=1.0, control=False)
     try:
-        with pytest.raises(RigError, match="ERR_UNSUPPORTED"):
+        with pytest.raises(RigError, match="ERR_UNSUPPORTED") as refused:
             client.lease_link_timeout(5000)
+        assert refused.value.__notes__ == ["the board speaks protocol 0; a link-timeout lease "
+                                           "needs protocol 2 (update its firmware)"]
     finally:
         client.close()
     sent = [r.set_limits for r in board.requests if r.WhichOneof("body") == "set_limits"]

@@ -35,7 +35,7 @@ def test_a_point_whose_dwell_saw_a_link_loss_is_flagged_and_left_out():
     targets = np.array([[1.0, 2.0, 3.0], [1.0, 2.0, 4.0], [1.0, 2.0, 3.0]])
     board = VentingBoard(lost_at=1)
     points = play_streamed(board, StillTracker(), Trajectory("line", targets),
-                           np.full((3, 3), 10), dwell_ms=100, time_scale=10.0)
+                           np.full((3, 3), 10), dwell_ms=2000, time_scale=10.0)  # 0.2 s real each
     assert [p.status for p in points] == ["ok", "link lost", "ok"]
     summary = summarize(points)
     assert summary["measured"] == 2 and summary["flagged"] == 1 and summary["max_mm"] == 0.0

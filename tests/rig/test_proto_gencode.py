@@ -61,3 +61,14 @@ def test_options_bounds_match_client_constants():
     assert int(bounds["rig.SetDigits.digits"]) == client.MAX_CHANNELS
     sizes = dict(re.findall(r"^(rig\.\S+)\s+max_size:(\d+)", options, re.M))
     assert int(sizes["rig.ModelChunk.data"]) == client.MODEL_CHUNK
+
+
+def test_the_hosts_protocol_version_is_the_firmwares():
+    import re
+    from pathlib import Path
+
+    from host.rig.client import PROTOCOL_VERSION
+    config = (Path(__file__).resolve().parents[2] / "firmware" / "lib" / "rig_core" / "include"
+              / "rig" / "config.hpp").read_text()
+    firmware = int(re.search(r"kProtocolVersion = (\d+);", config).group(1))
+    assert PROTOCOL_VERSION == firmware == 2
