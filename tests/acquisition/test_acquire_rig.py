@@ -254,6 +254,31 @@ def test_a_lost_link_stops_the_run_with_how_to_resume_and_it_resumes_on_a_new_bo
     assert_every_step_once(export(run, tmp_path / "data.csv", "--keep-flagged"), 27)
 
 
+def test_a_resume_takes_the_runs_time_scale_and_the_printed_command_works(standing_rig, tmp_path,
+                                                                          capsys):
+    import shlex
+    rig = standing_rig()
+    plan, run = write_plan(tmp_path / "plan.csv"), tmp_path / "run.db"
+    assert main(acquire(plan, run, rig, "--stop-after", "3")) == 0
+    hint = capsys.readouterr().out.split("resume with: ")[1].strip()
+    assert shlex.split(hint)[:4] == ["host", "acquire", "--resume", str(run)]
+    assert main(shlex.split(hint)[1:] + ["--no-progress", "--stop-after", "3"]) == 0  # as printed
+    capsys.readouterr()
+    # no --time-scale: the run's 100, not the Due's 1 (which used to end in "the heartbeat
+    # cannot keep up (lower --time-scale)")
+    assert main(["acquire", "--resume", str(run), "--port", rig.port, "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert f"time scale {TIME_SCALE}, as the run recorded it" in out and "run complete" in out
+    # a --time-scale the board's clock does not run at is named, with the one it runs at
+    assert main(["acquire", str(plan), "--out", str(tmp_path / "other.db"), "--port", rig.port,
+                 "--time-scale", "1", "--tracker", rig.tracker, "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: --time-scale 1: the board's clock runs about ") and \
+        "times real time" in err and err.count("\n") == 0, err
+    measured = float(err.split("runs about ")[1].split()[0])
+    assert TIME_SCALE / 3 <= measured <= TIME_SCALE * 3
+
+
 def test_a_resume_refuses_another_plan_or_board_unless_told(standing_rig, tmp_path, capsys):
     rig = standing_rig()
     plan, run = write_plan(tmp_path / "plan.csv"), tmp_path / "run.db"

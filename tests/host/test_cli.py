@@ -1,4 +1,5 @@
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -353,6 +354,26 @@ def test_a_huge_number_in_any_numeric_column_is_refused_before_any_work(trained,
     code, _, err = run(capsys, "simulate", "module", "--noise", "1e308", "--out", tmp_path / "d.csv")
     one_error_line(code, err, "argument --noise: '1e308' mm is above the 1000 mm a simulated "
                    "tracker takes")  # an OverflowError traceback before
+
+
+def test_only_the_validations_errors_become_exit_2_a_bug_keeps_its_traceback(monkeypatch, capsys):
+    import host.cli.learning
+    from host.data import DataError
+
+    def bug(args):
+        raise ValueError("operands could not be broadcast together")  # e.g. from numpy
+
+    def refusal(args):
+        raise DataError("data.csv", 3, "column 'x': 'a' is not a number")
+
+    argv = ["trajectory", "line", "--start", "0", "0", "0", "--direction", "1", "0", "0",
+            "--out", os.devnull]
+    monkeypatch.setattr(host.cli.learning, "cmd_trajectory", bug)
+    with pytest.raises(ValueError, match="broadcast"):
+        main(argv)
+    monkeypatch.setattr(host.cli.learning, "cmd_trajectory", refusal)
+    assert main(argv) == 2
+    assert capsys.readouterr().err == "error: data.csv, line 3: column 'x': 'a' is not a number\n"
 
 
 def test_fk_refuses_inputs_in_another_unit_than_the_model(trained, tmp_path, capsys):
