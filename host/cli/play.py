@@ -155,12 +155,12 @@ def cmd_play(args):
         if args.dry_run:
             dry_run(args, trajectory, estimator, image, metadata, limits, new_run_folder(args.out))
             return
-        tracker = None if args.detach else _open_tracker(args, rig)
-        if tracker is None and not args.detach:
-            raise CommandError("host play needs a live tracker: --tracker sim (with --virtual), "
-                               "rig:SOCKET or aurora[:...]")
-        run = points_file = None
+        run = points_file = tracker = None
         try:
+            tracker = None if args.detach else _open_tracker(args, rig)
+            if tracker is None and not args.detach:
+                raise CommandError("host play needs a live tracker: --tracker sim (with "
+                                   "--virtual), rig:SOCKET or aurora[:...]")
             with valve_session(client, "host play", time_scale=client.time_scale) as valves:
                 if args.detach:
                     _detach(args, client, trajectory, image, info)

@@ -26,15 +26,16 @@ every command; valve_session installs it itself when nobody has). The rule:
   board's link timeout; a standalone playback plays on to its end.
 - **The link timeout**: with `time_scale`, the session checks that the board's clock runs at
   that speed, leases the link timeout the host's heartbeat needs at that clock
-  (host.rig.link_timeout) and ends the lease at its end. The
-  board ends a lease by itself at a link loss and at the end of a standalone playback, so
-  `valves.standalone()` takes it again after the playback.
+  (host.rig.link_timeout) and ends the lease at its end. The board ends a lease by itself at a
+  link loss and at the end of a standalone playback, so `valves.standalone()` takes it again
+  after the playback.
 
 The stop arrives as `Stopped` (a BaseException, like KeyboardInterrupt, so that no `except
 Exception` swallows it), raised once in the main thread wherever it was; later signals are
-ignored, so the vent that follows cannot be cut short. `host.cli.main` prints `Stopped.line()` and exits with
-`Stopped.exit_code`. A library caller (the acquisition session) may catch `Stopped` to record
-the stop, and must then end the command with `exit_code` itself.
+ignored, so the vent that follows cannot be cut short. `host.cli.main` prints `Stopped.line()`
+and exits with `Stopped.exit_code`. A library caller (the acquisition session) may catch
+`Stopped` to record the stop; it must raise it again (with `outcome` set, if it likes) so the
+command ends with its exit code.
 """
 from __future__ import annotations
 
