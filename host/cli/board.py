@@ -18,7 +18,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from host.cli.bringup import board_command
-from host.cli.common import CommandError, finite_float, non_negative_float, positive_float
+from host.cli.common import CommandError, finite_float, noise_mm, out_folder, positive_float
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 FIRMWARE_MODEL_DIR = REPO_ROOT / "firmware" / "model"
@@ -47,9 +47,7 @@ def board_image(path):
 def export_c_source(model_path, out_dir):
     from host.board_model.c_source import write_c_source
     image = board_image(model_path)
-    out_dir = Path(out_dir)
-    if not out_dir.is_dir():
-        raise CommandError(f"--out {out_dir}: not a folder")
+    out_dir = out_folder(out_dir)  # made with its parents when missing
     path = write_c_source(image, out_dir, [f"exported from {Path(model_path).name}"])
     return image, path
 
@@ -131,8 +129,11 @@ def info_summary(info, model_path=None) -> list[str]:
     origin = {rig_pb2.MODEL_NONE: "none", rig_pb2.MODEL_COMPILED_IN: "compiled in",
               rig_pb2.MODEL_UPLOADED: "uploaded (until the next reset)",
               rig_pb2.MODEL_PERSISTED: "uploaded and persisted in flash"}.get(info.model_origin, "?")
+    from host.rig.client import PROTOCOL_VERSION
+    older = (f" (this host speaks protocol {PROTOCOL_VERSION}: update the firmware)"
+             if info.protocol_version < PROTOCOL_VERSION else "")
     lines = [f"board {info.board_id}: firmware {info.firmware_version}, protocol "
-             f"{info.protocol_version}, {info.channel_count} channels",
+             f"{info.protocol_version}{older}, {info.channel_count} channels",
              f"model {info.model_id.hex() or '-'} ({origin}): {info.model_clusters} clusters, "
              f"{info.model_tree_nodes} tree nodes"]
     if info.model_refine_order:
@@ -146,7 +147,9 @@ def info_summary(info, model_path=None) -> list[str]:
         wanted = read_model_document(model_path)["model_id"]
         lines.append(f"  {'runs' if info.model_id.hex() == wanted else 'does NOT run'} "
                      f"{model_path} ({wanted})")
-    lines.append(f"limits: max digit {list(info.max_digit)}, link timeout {info.link_timeout_ms} ms")
+    lines.append(f"limits: max digit {list(info.max_digit)}, link timeout {info.link_timeout_ms} ms"
+                 + (f" (leased; configured {info.configured_link_timeout_ms} ms)"
+                    if info.link_timeout_leased else ""))
     lines.append(f"storage: {'yes, models up to ' + str(info.model_capacity) + ' bytes' if info.persistent_storage else 'none'}; "
                  f"e-stop input {'wired' if info.estop_input else 'none'}; "
                  f"watchdog reset {'yes' if info.watchdog_reset else 'no'}")
@@ -196,7 +199,7 @@ def add_simulated_rig_arguments(parser, default_time_scale=None):
                        help=f"the simulated robot on the DAC outputs: a callable mapping digits "
                             f"(n x N) to tip positions (n x 3, mm), called in time order "
                             f"(default {DEFAULT_ROBOT}; with memory: host.sim.memory:calibrated_module)")
-    group.add_argument("--noise", type=non_negative_float, default=DEFAULT_NOISE_MM, metavar="MM",
+    group.add_argument("--noise", type=noise_mm, default=DEFAULT_NOISE_MM, metavar="MM",
                        help=f"simulated tracker noise sigma per axis, mm (default {DEFAULT_NOISE_MM})")
     group.add_argument("--dropout", type=_probability, default=0.0, metavar="P",
                        help="chance that a simulated tracker reading is missing (default 0)")
