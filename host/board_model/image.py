@@ -58,7 +58,7 @@ class BoardLimits:
     candidates: int = 8         # clusters per tree leaf
     iterations: int = 32        # refinement iterations
     leaves: int = 0x3FFF        # leaf indices 0..0x3FFE
-    capacity: int = 128_000     # bytes of a model slot: the largest image an upload holds
+    capacity: int = 125_440     # bytes of a model slot: the largest image an upload holds
     quantize_channels: int = 4  # 2^N floor/ceil neighbours on board up to N = 4
 
 

@@ -83,7 +83,8 @@ class FakeWatchdog final : public rig::Watchdog {
 
 // The flash region in memory, erased to 0xFF; `fail_after` makes the n-th next page write fail
 // (a controller error, or a power cut for a test that then builds a new board over the same
-// memory), `writes` counts page writes.
+// memory), `writes` counts page writes. With `tear`, the first failing write is a power cut in
+// the middle of that page: it is left erased with only its first half programmed.
 class MemoryFlash final : public rig::Flash {
  public:
   explicit MemoryFlash(size_t pages = rig::kStorePages) : bytes(pages * kPageSize, 0xFF) {}
@@ -91,7 +92,15 @@ class MemoryFlash final : public rig::Flash {
   const uint8_t* data() const override { return bytes.empty() ? nullptr : bytes.data(); }
   bool write_page(size_t page, const uint8_t* data) override {
     if (page >= page_count()) return false;
-    if (fail_after == 0) return false;
+    if (fail_after == 0) {
+      if (tear) {
+        const auto at = bytes.begin() + static_cast<long>(page * kPageSize);
+        std::fill(at, at + static_cast<long>(kPageSize), uint8_t{0xFF});
+        std::copy(data, data + kPageSize / 2, at);
+        tear = false;
+      }
+      return false;
+    }
     if (fail_after > 0) --fail_after;
     std::copy(data, data + kPageSize, bytes.begin() + static_cast<long>(page * kPageSize));
     ++writes;
@@ -100,6 +109,7 @@ class MemoryFlash final : public rig::Flash {
   bool persistent() const override { return keeps_pages; }
   std::vector<uint8_t> bytes;
   int fail_after = -1;  // -1: never fail
+  bool tear = false;
   int writes = 0;
   bool keeps_pages = true;
 };

@@ -134,7 +134,7 @@ TEST_F(BoardTest, InfoReportsBoardAndModel) {
   const rig_Response r = simple(rig_Request_get_info_tag);
   EXPECT_EQ(r.error, rig_ErrorCode_OK);
   ASSERT_EQ(r.which_body, rig_Response_info_tag);
-  EXPECT_EQ(r.body.info.protocol_version, 1u);
+  EXPECT_EQ(r.body.info.protocol_version, 2u);
   EXPECT_STREQ(r.body.info.board_id, "due");
   EXPECT_EQ(r.body.info.channel_count, 3u);
   ASSERT_EQ(r.body.info.max_digit_count, 3);
@@ -728,7 +728,7 @@ TEST_F(UploadTest, APowerCutDuringAPersistedUploadLeavesTheOldModel) {
 
   // Torn while writing the new boot record: the older record still names the old model.
   ASSERT_EQ(upload(new_model, true).error, rig_ErrorCode_OK);
-  const size_t record_pages[2] = {rig::kTrajectorySlotPages, rig::kTrajectorySlotPages + 1};
+  const size_t record_pages[2] = {rig::kBootRecordFirstPage, rig::kBootRecordFirstPage + 1};
   // The newest record is the one just written; tear it (half its page garbage).
   rig::Store store(p.flash);
   const uint32_t newest = store.boot_record().sequence;

@@ -724,7 +724,8 @@ TEST_F(EdgeTest, APowerCutWhileSavingABootTrajectoryNeverLeavesATornOne) {
   EXPECT_EQ(status().point_count, 2u);  // the old one: none of its pages had been rewritten
   EXPECT_EQ(first3(), (std::vector<int>{10, 10, 10}));
 
-  // Over a stored 40-point list the first page written is one of its own: the cut loses it.
+  // Over a stored 40-point list the new one goes to the other record: a cut anywhere leaves
+  // the stored list whole (protocol 1 lost it here).
   simple(rig_Request_stop_tag);
   ASSERT_EQ(load40(1, true).error, rig_ErrorCode_OK);
   p.flash.fail_after = 1;
@@ -732,9 +733,9 @@ TEST_F(EdgeTest, APowerCutWhileSavingABootTrajectoryNeverLeavesATornOne) {
   p.flash.fail_after = -1;
   p.dac.events.clear();
   start();
-  EXPECT_FALSE(info().has_boot_trajectory);
-  EXPECT_EQ(status().point_count, 0u);  // neither the old list nor a mix of the two
-  EXPECT_EQ(p.dac.outputs(), std::vector<int>(8, 0));
+  EXPECT_TRUE(info().boot_trajectory.present);
+  EXPECT_EQ(status().point_count, 40u);  // the old list, not a mix of the two
+  EXPECT_EQ(first3(), (std::vector<int>{1, 1, 1}));
 }
 
 }  // namespace

@@ -7,7 +7,6 @@
 
 #include "rig/playback.hpp"
 #include "rig/trajectory.hpp"
-#include "rig/trajectory_blob.hpp"
 
 namespace {
 
@@ -163,54 +162,48 @@ TEST(Trajectory, WaypointsMustBeFiniteAndNonEmpty) {
   EXPECT_FALSE(t.loaded());
 }
 
-TEST(TrajectoryBlob, RoundTripsShapesAndWaypoints) {
-  rig::PlaySettings settings;
-  settings.dwell_ms = 1234;
-  settings.loops = 3;
-  settings.standalone = true;
-  uint8_t blob[rig::kMaxStoredTrajectory];
-
-  Trajectory circle;
-  ShapeParams p;
-  p.shape = Shape::kCircle;
-  p.radius = 12;
-  p.centre = {1, 2, 3};
-  p.rotation_x_deg = 45;
-  ASSERT_EQ(circle.set_shape(p), TrajectoryError::kOk);
-  size_t n = rig::encode_trajectory_blob(circle, settings, blob, sizeof blob);
-  ASSERT_GT(n, 0u);
-  Trajectory restored;
-  rig::PlaySettings restored_settings;
-  ASSERT_TRUE(rig::decode_trajectory_blob(blob, n, &restored, &restored_settings));
-  EXPECT_EQ(restored.point_count(), circle.point_count());
-  EXPECT_EQ(restored.point(5).y, circle.point(5).y);
-  EXPECT_EQ(restored_settings.dwell_ms, 1234u);
-  EXPECT_EQ(restored_settings.loops, 3u);
-
-  Trajectory list;
-  std::vector<Point3> points(rig::kMaxWaypoints, Point3{7, 8, 9});
-  ASSERT_EQ(list.set_waypoints(points.data(), points.size(), false), TrajectoryError::kOk);
-  n = rig::encode_trajectory_blob(list, settings, blob, sizeof blob);
-  ASSERT_GT(n, 0u);
-  ASSERT_TRUE(rig::decode_trajectory_blob(blob, n, &restored, &restored_settings));
-  EXPECT_EQ(restored.point_count(), rig::kMaxWaypoints);
-  EXPECT_EQ(restored.point(255).z, 9.0f);
+TEST(Trajectory, DigitPointsKeepTheirTargetsAndCommandsAndFollowTheAppendRules) {
+  Trajectory t;
+  const Point3 targets[3] = {{1, 2, 3}, {4, 5, 6}, {7, 8, 9}};
+  const uint8_t digits[9] = {10, 11, 12, 20, 21, 22, 30, 31, 32};
+  ASSERT_EQ(t.set_digit_points(targets, digits, 2, 3, false), TrajectoryError::kOk);
+  ASSERT_EQ(t.set_digit_points(targets + 2, digits + 6, 1, 3, true), TrajectoryError::kOk);
+  EXPECT_EQ(t.kind(), rig::TrajectoryKind::kDigits);
+  EXPECT_EQ(t.point_count(), 3u);
+  EXPECT_EQ(t.channels(), 3u);
+  EXPECT_EQ(t.point(2).y, 8.0f);
+  EXPECT_EQ(std::vector<uint8_t>(t.digits(1), t.digits(1) + 3), (std::vector<uint8_t>{20, 21, 22}));
+  // Appending waypoints onto digits, or digits of another channel count, starts anew.
+  ASSERT_EQ(t.set_digit_points(targets, digits, 1, 2, true), TrajectoryError::kOk);
+  EXPECT_EQ(t.point_count(), 1u);
+  ASSERT_EQ(t.set_waypoints(targets, 2, true), TrajectoryError::kOk);
+  EXPECT_EQ(t.kind(), rig::TrajectoryKind::kTargets);
+  EXPECT_EQ(t.point_count(), 2u);
+  EXPECT_EQ(t.digits(0), nullptr);
+  EXPECT_EQ(t.channels(), 0u);
+  // And digits appended onto waypoints start a new digit list too.
+  ASSERT_EQ(t.set_digit_points(targets, digits, 1, 3, true), TrajectoryError::kOk);
+  EXPECT_EQ(t.point_count(), 1u);
+  EXPECT_EQ(t.kind(), rig::TrajectoryKind::kDigits);
 }
 
-TEST(TrajectoryBlob, CorruptBlobIsIgnored) {
+TEST(Trajectory, DigitPointsAreAllOrNothing) {
   Trajectory t;
-  ShapeParams p;
-  p.shape = Shape::kLine;
-  p.direction = {10, 0, 0};
-  ASSERT_EQ(t.set_shape(p), TrajectoryError::kOk);
-  uint8_t blob[rig::kMaxStoredTrajectory];
-  const size_t n = rig::encode_trajectory_blob(t, rig::PlaySettings{}, blob, sizeof blob);
-  blob[10] ^= 0x40;
-  Trajectory restored;
-  rig::PlaySettings s;
-  EXPECT_FALSE(rig::decode_trajectory_blob(blob, n, &restored, &s));
-  EXPECT_FALSE(rig::decode_trajectory_blob(blob, n - 1, &restored, &s));
-  EXPECT_FALSE(restored.loaded());
+  std::vector<Point3> targets(rig::kMaxWaypoints + 1, Point3{1, 1, 1});
+  std::vector<uint8_t> digits(3 * targets.size(), 5);
+  ASSERT_EQ(t.set_digit_points(targets.data(), digits.data(), 4, 3, false), TrajectoryError::kOk);
+  EXPECT_EQ(t.set_digit_points(targets.data(), digits.data(), rig::kMaxWaypoints, 3, true),
+            TrajectoryError::kTooManyPoints);
+  targets[1].z = NAN;
+  EXPECT_EQ(t.set_digit_points(targets.data(), digits.data(), 2, 3, false), TrajectoryError::kNotFinite);
+  EXPECT_EQ(t.set_digit_points(targets.data(), digits.data(), 1, 0, false), TrajectoryError::kBadChannels);
+  EXPECT_EQ(t.set_digit_points(targets.data(), digits.data(), 1, 9, false), TrajectoryError::kBadChannels);
+  EXPECT_EQ(t.set_digit_points(targets.data(), digits.data(), 0, 3, false), TrajectoryError::kEmpty);
+  EXPECT_EQ(t.point_count(), 4u);  // every refusal left the list as it was
+  EXPECT_EQ(t.point(3).z, 1.0f);
+  ASSERT_EQ(t.set_digit_points(targets.data() + 2, digits.data(), rig::kMaxWaypoints, 3, false),
+            TrajectoryError::kOk);
+  EXPECT_EQ(t.point_count(), rig::kMaxWaypoints);
 }
 
 TEST(Player, CommandsEachPointForItsDwellThenFinishes) {
@@ -233,6 +226,45 @@ TEST(Player, CommandsEachPointForItsDwellThenFinishes) {
                                                                {1, 0}, {1, 1}, {1, 2}};
   EXPECT_EQ(commanded, expected);
   EXPECT_EQ(player.state(), rig::PlaybackState::kDone);
+}
+
+TEST(Player, EveryLoopStartsWithItsRestBeforePointZero) {
+  rig::Player player;
+  rig::PlaySettings settings;
+  settings.dwell_ms = 100;
+  settings.loops = 2;
+  settings.rest_ms = 1000;
+  EXPECT_EQ(player.play(0, 2, settings), rig::PlaybackEvent::kRest);
+  EXPECT_TRUE(player.resting());
+  std::vector<std::pair<uint32_t, rig::PlaybackEvent>> events;
+  for (uint32_t now = 1; now <= 3000 && player.state() == rig::PlaybackState::kPlaying; ++now) {
+    const rig::PlaybackEvent e = player.step(now);
+    if (e != rig::PlaybackEvent::kNone) events.push_back({now, e});
+  }
+  using E = rig::PlaybackEvent;
+  const std::vector<std::pair<uint32_t, E>> expected = {
+      {1000, E::kCommandPoint}, {1100, E::kCommandPoint}, {1200, E::kRest},
+      {2200, E::kCommandPoint}, {2300, E::kCommandPoint}, {2400, E::kFinished}};
+  EXPECT_EQ(events, expected);
+  EXPECT_FALSE(player.resting());
+  EXPECT_EQ(player.loop(), 1u);
+}
+
+TEST(Player, APausedRestKeepsItsRemainingTime) {
+  rig::Player player;
+  rig::PlaySettings settings;
+  settings.dwell_ms = 100;
+  settings.rest_ms = 500;
+  ASSERT_EQ(player.play(0, 1, settings), rig::PlaybackEvent::kRest);
+  player.pause(200);
+  EXPECT_TRUE(player.resting());
+  EXPECT_EQ(player.step(100000), rig::PlaybackEvent::kNone);
+  EXPECT_EQ(player.play(100000, 1, settings), rig::PlaybackEvent::kNone);  // resumes the rest
+  EXPECT_EQ(player.step(100299), rig::PlaybackEvent::kNone);
+  EXPECT_EQ(player.step(100300), rig::PlaybackEvent::kCommandPoint);
+  EXPECT_FALSE(player.resting());
+  player.stop();
+  EXPECT_FALSE(player.resting());
 }
 
 TEST(Player, PauseFreezesTheRemainingDwell) {

@@ -199,7 +199,7 @@ def test_a_writer_beside_the_client_spoils_the_clients_next_frame(rig):
 
 def test_without_a_store_the_flash_lives_in_memory(rig):
     info = rig.client.info()
-    assert not info.persistent_storage and info.model_capacity == 128_000
+    assert not info.persistent_storage and info.model_capacity == 125_440
     with pytest.raises(RigError, match="ERR_STORAGE"):
         rig.client.load_trajectory("waypoints", waypoints=[(0.0, 0.0, -170.0)], start_at_boot=True)
 
@@ -208,7 +208,7 @@ def test_a_store_file_is_a_256_kb_flash_image(start_rig, tmp_path, virtual_due_b
     store = tmp_path / "flash.bin"
     rig = start_rig(store=store)
     info = rig.client.info()
-    assert info.persistent_storage and info.model_capacity == 128_000
+    assert info.persistent_storage and info.model_capacity == 125_440
     assert store.stat().st_size == STORE_BYTES
     assert store.read_bytes() == b"\xff" * STORE_BYTES  # created erased
     wrong = tmp_path / "short.bin"

@@ -65,7 +65,7 @@ def collect_telemetry(client, until, timeout):
 
 def test_info_describes_the_virtual_due(rig):
     info = rig.client.info()
-    assert info.protocol_version == 1
+    assert info.protocol_version == 2
     assert info.board_id == "virtual-due"
     assert info.firmware_version
     assert info.channel_count == 3

@@ -2,13 +2,14 @@
 
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <type_traits>
 
 #include <pb_decode.h>
 #include <pb_encode.h>
 
 #include "rig/crc32.hpp"
-#include "rig/trajectory_blob.hpp"
+#include "rig/trajectory_record.hpp"
 
 namespace rig {
 namespace {
@@ -27,8 +28,21 @@ static_assert(int(Fault::kEstop) == rig_FaultCause_FAULT_ESTOP &&
               "rig::Fault must match rig.FaultCause");
 static_assert(int(PlaybackState::kDone) == rig_PlaybackState_PLAYBACK_DONE,
               "rig::PlaybackState must match rig.PlaybackState");
-static_assert(int(Shape::kLemniscate) == rig_TrajectoryShape_TRAJECTORY_LEMNISCATE,
+static_assert(int(Shape::kWaypoints) == rig_TrajectoryShape_TRAJECTORY_WAYPOINTS &&
+                  int(Shape::kLine) == rig_TrajectoryShape_TRAJECTORY_LINE &&
+                  int(Shape::kCircle) == rig_TrajectoryShape_TRAJECTORY_CIRCLE &&
+                  int(Shape::kLemniscate) == rig_TrajectoryShape_TRAJECTORY_LEMNISCATE,
               "rig::Shape must match rig.TrajectoryShape");
+static_assert(int(TrajectoryKind::kTargets) == rig_TrajectoryKind_TRAJECTORY_KIND_TARGETS &&
+                  int(TrajectoryKind::kDigits) == rig_TrajectoryKind_TRAJECTORY_KIND_DIGITS,
+              "rig::TrajectoryKind must match rig.TrajectoryKind");
+// The stored trajectory's bounds are the wire's: a name and a model id fit their fields, a
+// digit point carries one byte per channel, and a digit chunk is no larger than a waypoint one.
+static_assert(sizeof(rig_StoreTrajectory{}.name) == kStoredNameSize &&
+                  sizeof(rig_StoredTrajectory{}.name) == kStoredNameSize,
+              "stored names are kStoredNameSize bytes (rig.options)");
+static_assert(sizeof(rig_Learning{}.model_id.bytes) == kModelIdSize, "a model id is 16 bytes");
+static_assert(sizeof(rig_DigitPoint{}.digits.bytes) == kMaxChannels, "one digit byte per channel");
 static_assert(sizeof(rig_ModelChunk{}.data.bytes) == kFlashPageSize,
               "a model chunk is one flash page (rig.options)");
 // Every request and every board message fits one frame's payload: nanopb's generated bounds
@@ -103,17 +117,15 @@ void Board::select_boot_model() {
 }
 
 void Board::start_boot_trajectory(uint32_t now) {
-  const StoredBytes stored = store_.trajectory();
-  if (stored.length == 0 || stored.length > sizeof blob_) return;
-  std::memcpy(blob_, stored.data, stored.length);
-  PlaySettings settings;
-  if (!decode_trajectory_blob(blob_, stored.length, &trajectory_, &settings)) return;
-  settings.standalone = true;  // a boot trajectory runs with no host attached
-  play_settings_ = settings;
-  if (safety_.faulted() || !model_usable()) return;  // loaded, but waits for Play
-  if (player_.play(now, trajectory_.point_count(), play_settings_) == PlaybackEvent::kCommandPoint) {
-    command_point(now);
-  }
+  RecordSummary summary;
+  const uint8_t* record = store_.trajectory(&summary);
+  if (record == nullptr || !summary.options.boot) return;
+  // A digit trajectory for another channel count cannot be commanded here: left in the store.
+  if (summary.kind == TrajectoryKind::kDigits && summary.channels != safety_.channel_count()) return;
+  if (!load_record(record, &trajectory_, &play_settings_)) return;  // standalone: no host attached
+  from_store_ = true;
+  if (safety_.faulted() || !trajectory_playable()) return;  // loaded, but waits for Play
+  start_playback(now);
 }
 
 void Board::poll() {
@@ -138,6 +150,7 @@ void Board::poll() {
     if (player_.active()) finish_playback(PlaybackState::kIdle);
   }
   switch (player_.step(now)) {
+    case PlaybackEvent::kRest: safety_.vent(); break;
     case PlaybackEvent::kCommandPoint: command_point(now); break;
     case PlaybackEvent::kFinished: finish_playback(PlaybackState::kDone); break;
     case PlaybackEvent::kNone: break;
@@ -228,6 +241,18 @@ void Board::dispatch(uint32_t now) {
       error = on_load_trajectory(request_.body.load_trajectory);
       body = rig_Response_status_tag;
       break;
+    case rig_Request_load_digit_points_tag:
+      error = on_load_digit_points(request_.body.load_digit_points);
+      body = rig_Response_status_tag;
+      break;
+    case rig_Request_store_trajectory_tag:
+      error = on_store_trajectory(request_.body.store_trajectory);
+      body = rig_Response_info_tag;
+      break;
+    case rig_Request_play_stored_tag:
+      error = on_play_stored(now);
+      body = rig_Response_status_tag;
+      break;
     case rig_Request_clear_boot_trajectory_tag:
       error = on_clear_boot_trajectory();
       body = rig_Response_status_tag;
@@ -312,6 +337,16 @@ bool Board::model_usable() const {
   return model_.loaded() && model_.channel_count() == safety_.channel_count();
 }
 
+bool Board::trajectory_playable() const {
+  if (trajectory_.kind() == TrajectoryKind::kDigits) return trajectory_.channels() == safety_.channel_count();
+  return model_usable();
+}
+
+bool Board::store_holds_digits() const {
+  RecordSummary summary;
+  return store_.trajectory(&summary) != nullptr && summary.kind == TrajectoryKind::kDigits;
+}
+
 rig_ErrorCode Board::on_set_digits(const rig_SetDigits& request) {
   if (request.digits_count > safety_.channel_count()) return rig_ErrorCode_ERR_INVALID;
   for (pb_size_t i = 0; i < request.digits_count; ++i) {
@@ -378,11 +413,12 @@ rig_ErrorCode Board::on_load_trajectory(const rig_LoadTrajectory& request) {
   std::memcpy(&shape_number, &request.shape, sizeof shape_number);
   if (int32_t(shape_number) < rig_TrajectoryShape_TRAJECTORY_WAYPOINTS ||
       int32_t(shape_number) > rig_TrajectoryShape_TRAJECTORY_LEMNISCATE ||
-      request.dwell_ms > kMaxDwellMs || request.loops > kMaxLoops) {
+      request.dwell_ms > kMaxDwellMs || request.loops > kMaxLoops || request.rest_ms > kMaxRestMs) {
     return rig_ErrorCode_ERR_INVALID;
   }
   if (player_.active()) return rig_ErrorCode_ERR_BUSY;
   if (request.start_at_boot && !store_.persistent()) return rig_ErrorCode_ERR_STORAGE;
+  if (request.start_at_boot && store_holds_digits()) return rig_ErrorCode_ERR_STORE_OCCUPIED;
   TrajectoryError error;
   if (request.shape == rig_TrajectoryShape_TRAJECTORY_WAYPOINTS) {
     if (request.waypoints_count == 0) return rig_ErrorCode_ERR_INVALID;  // an empty chunk means nothing
@@ -404,35 +440,129 @@ rig_ErrorCode Board::on_load_trajectory(const rig_LoadTrajectory& request) {
   // Every message, appending or not, sets the playback settings: the last one sent wins.
   play_settings_.dwell_ms = request.dwell_ms == 0 ? kDefaultDwellMs : request.dwell_ms;
   play_settings_.loops = request.loops == 0 ? 1 : request.loops;
+  play_settings_.rest_ms = request.rest_ms;
   play_settings_.standalone = request.standalone || request.start_at_boot;
   player_.reset();
+  from_store_ = false;
   if (request.start_at_boot) {
     // The whole trajectory as loaded so far is stored (an appended list: after every chunk).
-    const size_t length = encode_trajectory_blob(trajectory_, play_settings_, blob_, sizeof blob_);
-    if (length == 0 || !store_.save_trajectory(blob_, length)) return rig_ErrorCode_ERR_STORAGE;
+    StoreOptions options;
+    options.boot = true;
+    if (!store_.save_trajectory(trajectory_, play_settings_, options)) return rig_ErrorCode_ERR_STORAGE;
+    from_store_ = true;
   }
+  return rig_ErrorCode_OK;
+}
+
+rig_ErrorCode Board::on_load_digit_points(const rig_LoadDigitPoints& request) {
+  if (request.dwell_ms > kMaxDwellMs || request.loops > kMaxLoops || request.rest_ms > kMaxRestMs ||
+      request.points_count == 0) {
+    return rig_ErrorCode_ERR_INVALID;
+  }
+  const uint8_t channels = safety_.channel_count();
+  for (pb_size_t i = 0; i < request.points_count; ++i) {
+    if (request.points[i].digits.size != channels) return rig_ErrorCode_ERR_INVALID;
+  }
+  if (player_.active()) return rig_ErrorCode_ERR_BUSY;
+  constexpr size_t kChunk = sizeof request.points / sizeof request.points[0];
+  Point3 targets[kChunk];
+  uint8_t digits[kChunk * kMaxChannels];
+  for (pb_size_t i = 0; i < request.points_count; ++i) {
+    targets[i] = to_point(request.points[i].target);  // absent: (0, 0, 0), protobuf's default
+    std::memcpy(digits + i * channels, request.points[i].digits.bytes, channels);
+  }
+  if (trajectory_.set_digit_points(targets, digits, request.points_count, channels, request.append) !=
+      TrajectoryError::kOk) {
+    return rig_ErrorCode_ERR_INVALID;
+  }
+  // As for waypoints, every chunk sets the playback settings: the last one sent wins.
+  play_settings_.dwell_ms = request.dwell_ms == 0 ? kDefaultDwellMs : request.dwell_ms;
+  play_settings_.loops = request.loops == 0 ? 1 : request.loops;
+  play_settings_.rest_ms = request.rest_ms;
+  play_settings_.standalone = request.standalone;
+  player_.reset();
+  from_store_ = false;
+  return rig_ErrorCode_OK;
+}
+
+rig_ErrorCode Board::on_store_trajectory(const rig_StoreTrajectory& request) {
+  StoreOptions options;
+  options.boot = request.boot;
+  std::memcpy(options.name, request.name, kStoredNameSize);
+  if (!valid_stored_name(options.name, kStoredNameSize)) return rig_ErrorCode_ERR_INVALID;
+  if (request.has_learned) {
+    const rig_Learning& l = request.learned;
+    const bool kept_in_range = l.passes == 0 ? l.kept_pass == 0 : l.kept_pass >= 1 && l.kept_pass <= l.passes;
+    if ((l.model_id.size != 0 && l.model_id.size != kModelIdSize) || !kept_in_range ||
+        !std::isfinite(l.error_mean_mm) || !std::isfinite(l.error_max_mm) || l.error_mean_mm < 0 ||
+        l.error_max_mm < l.error_mean_mm) {
+      return rig_ErrorCode_ERR_INVALID;
+    }
+    options.learned = true;
+    std::memcpy(options.learning.model_id, l.model_id.bytes, l.model_id.size);
+    options.learning.passes = l.passes;
+    options.learning.kept_pass = l.kept_pass;
+    options.learning.error_mean_mm = l.error_mean_mm;
+    options.learning.error_max_mm = l.error_max_mm;
+  }
+  if (player_.active()) return rig_ErrorCode_ERR_BUSY;
+  if (!trajectory_.loaded()) return rig_ErrorCode_ERR_NO_TRAJECTORY;
+  if (!store_.persistent()) return rig_ErrorCode_ERR_STORAGE;
+  if (!request.replace && store_holds_digits()) return rig_ErrorCode_ERR_STORE_OCCUPIED;
+  if (!store_.save_trajectory(trajectory_, play_settings_, options)) return rig_ErrorCode_ERR_STORAGE;
+  from_store_ = true;
   return rig_ErrorCode_OK;
 }
 
 rig_ErrorCode Board::on_clear_boot_trajectory() {
   if (!store_.present()) return rig_ErrorCode_ERR_STORAGE;
-  if (store_.trajectory().length == 0) return rig_ErrorCode_OK;  // nothing stored: no flash write
-  return store_.clear_trajectory() ? rig_ErrorCode_OK : rig_ErrorCode_ERR_STORAGE;
+  if (!store_.clear_trajectory()) return rig_ErrorCode_ERR_STORAGE;  // no write when none is stored
+  from_store_ = false;
+  return rig_ErrorCode_OK;
+}
+
+void Board::start_playback(uint32_t now) {
+  switch (player_.play(now, trajectory_.point_count(), play_settings_)) {
+    case PlaybackEvent::kRest: safety_.vent(); break;  // every loop starts from rest, vented
+    case PlaybackEvent::kCommandPoint: command_point(now); break;
+    default: break;  // resumed: the held point (or the rest) goes on
+  }
 }
 
 rig_ErrorCode Board::on_play(uint32_t now) {
   if (safety_.faulted()) return rig_ErrorCode_ERR_FAULT;
   if (!trajectory_.loaded()) return rig_ErrorCode_ERR_NO_TRAJECTORY;
-  if (!model_usable()) return rig_ErrorCode_ERR_NO_MODEL;
+  if (!trajectory_playable()) return rig_ErrorCode_ERR_NO_MODEL;
   if (player_.state() == PlaybackState::kPlaying) return rig_ErrorCode_OK;
   if (player_.state() == PlaybackState::kDone) player_.reset();
   safety_.clear_link_lost();
-  const PlaybackEvent event = player_.play(now, trajectory_.point_count(), play_settings_);
   rig_Telemetry telemetry = rig_Telemetry_init_zero;
   telemetry.which_event = rig_Telemetry_playback_tag;
   telemetry.event.playback = rig_PlaybackState_PLAYBACK_PLAYING;
   send_telemetry(telemetry, now);
-  if (event == PlaybackEvent::kCommandPoint) command_point(now);
+  start_playback(now);
+  return rig_ErrorCode_OK;
+}
+
+rig_ErrorCode Board::on_play_stored(uint32_t now) {
+  if (safety_.faulted()) return rig_ErrorCode_ERR_FAULT;
+  if (player_.active()) return rig_ErrorCode_ERR_BUSY;
+  RecordSummary summary;
+  const uint8_t* record = store_.trajectory(&summary);
+  if (record == nullptr) return rig_ErrorCode_ERR_NO_TRAJECTORY;
+  if (summary.kind == TrajectoryKind::kDigits && summary.channels != safety_.channel_count()) {
+    return rig_ErrorCode_ERR_INVALID;
+  }
+  if (summary.kind == TrajectoryKind::kTargets && !model_usable()) return rig_ErrorCode_ERR_NO_MODEL;
+  if (!load_record(record, &trajectory_, &play_settings_)) return rig_ErrorCode_ERR_NO_TRAJECTORY;
+  from_store_ = true;
+  player_.reset();
+  safety_.clear_link_lost();
+  rig_Telemetry telemetry = rig_Telemetry_init_zero;
+  telemetry.which_event = rig_Telemetry_playback_tag;
+  telemetry.event.playback = rig_PlaybackState_PLAYBACK_PLAYING;
+  send_telemetry(telemetry, now);
+  start_playback(now);
   return rig_ErrorCode_OK;
 }
 
@@ -557,21 +687,30 @@ void Board::latch_estop(uint32_t now) {
 
 void Board::command_point(uint32_t now) {
   const Point3 p = trajectory_.point(player_.index());
-  const float target[3] = {p.x, p.y, p.z};
-  const InverseResult inverse = model_.inverse(target, safety_.max_digits());
-  const bool limited = safety_.apply(inverse.digits);
   rig_Telemetry telemetry = rig_Telemetry_init_zero;
   telemetry.which_event = rig_Telemetry_point_reached_tag;
   rig_PointReached& reached = telemetry.event.point_reached;
+  if (trajectory_.kind() == TrajectoryKind::kDigits) {
+    // The learned command as it is, no model: only the limits of now apply (clamped, flagged).
+    uint8_t requested[kMaxChannels] = {};
+    std::memcpy(requested, trajectory_.digits(player_.index()), trajectory_.channels());
+    reached.clamped = safety_.apply(requested);
+    reached.cluster = 0;
+    reached.predicted_error_mm = std::numeric_limits<float>::quiet_NaN();  // no prediction
+  } else {
+    const float target[3] = {p.x, p.y, p.z};
+    const InverseResult inverse = model_.inverse(target, safety_.max_digits());
+    const bool limited = safety_.apply(inverse.digits);
+    reached.cluster = inverse.cluster;
+    reached.predicted_error_mm = inverse.predicted_error_mm;
+    reached.clamped = inverse.clamped || limited;
+  }
   reached.index = player_.index();
   reached.loop = player_.loop();
   reached.has_target = true;
   reached.target = to_vec3(p);
-  reached.cluster = inverse.cluster;
   reached.digits_count = safety_.channel_count();
   for (uint8_t c = 0; c < safety_.channel_count(); ++c) reached.digits[c] = safety_.outputs()[c];
-  reached.predicted_error_mm = inverse.predicted_error_mm;
-  reached.clamped = inverse.clamped || limited;
   send_telemetry(telemetry, now);
 }
 
@@ -613,15 +752,31 @@ void Board::fill_info(rig_Info* info) const {
   info->estop_input = ports_.estop.present();
   info->max_dwell_ms = kMaxDwellMs;
   info->max_loops = kMaxLoops;
-  const StoredBytes stored = store_.trajectory();
-  StoredTrajectorySummary summary;
-  if (stored.length != 0 && summarize_trajectory_blob(stored.data, stored.length, &summary)) {
+  info->stored_capacity = store_.persistent() ? kMaxStoredPoints : 0;
+  RecordSummary summary;
+  if (store_.trajectory(&summary) != nullptr) {
+    rig_StoredTrajectory& stored = info->boot_trajectory;
     info->has_boot_trajectory = true;
-    info->boot_trajectory.present = true;
-    info->boot_trajectory.shape = static_cast<rig_TrajectoryShape>(summary.shape);
-    info->boot_trajectory.point_count = summary.point_count;
-    info->boot_trajectory.dwell_ms = summary.dwell_ms;
-    info->boot_trajectory.loops = summary.loops;
+    stored.stored = true;
+    stored.present = summary.options.boot;
+    stored.kind = static_cast<rig_TrajectoryKind>(summary.kind);
+    stored.shape = static_cast<rig_TrajectoryShape>(summary.shape);
+    stored.point_count = summary.point_count;
+    stored.dwell_ms = summary.settings.dwell_ms;
+    stored.loops = summary.settings.loops;
+    stored.rest_ms = summary.settings.rest_ms;
+    copy_string(stored.name, sizeof stored.name, summary.options.name);
+    if (summary.options.learned) {
+      const Learning& l = summary.options.learning;
+      stored.has_learned = true;
+      const uint8_t none[kModelIdSize] = {};
+      stored.learned.model_id.size = std::memcmp(l.model_id, none, kModelIdSize) == 0 ? 0 : kModelIdSize;
+      std::memcpy(stored.learned.model_id.bytes, l.model_id, kModelIdSize);
+      stored.learned.passes = l.passes;
+      stored.learned.kept_pass = l.kept_pass;
+      stored.learned.error_mean_mm = l.error_mean_mm;
+      stored.learned.error_max_mm = l.error_max_mm;
+    }
   }
 }
 
@@ -639,6 +794,9 @@ void Board::fill_status(rig_Status* status, uint32_t now) const {
   status->standalone = play_settings_.standalone && trajectory_.loaded();
   status->dropped_frames = dropped_tx_frames_;
   status->estop_input = estop_active_;
+  status->trajectory_kind = static_cast<rig_TrajectoryKind>(trajectory_.kind());
+  status->resting = player_.resting();
+  status->from_store = from_store_ && trajectory_.loaded();
 }
 
 void Board::fill_digits(rig_DigitsApplied* digits, bool clamped) const {

@@ -5,7 +5,7 @@ namespace rig {
 PlaybackEvent Player::play(uint32_t now_ms, uint32_t point_count, const PlaySettings& settings) {
   if (state_ == PlaybackState::kPlaying) return PlaybackEvent::kNone;
   if (state_ == PlaybackState::kPaused) {
-    dwell_start_ms_ = now_ms - elapsed_at_pause_ms_;
+    phase_start_ms_ = now_ms - elapsed_at_pause_ms_;
     state_ = PlaybackState::kPlaying;
     return PlaybackEvent::kNone;
   }
@@ -14,29 +14,35 @@ PlaybackEvent Player::play(uint32_t now_ms, uint32_t point_count, const PlaySett
   point_count_ = point_count;
   index_ = 0;
   loop_ = 0;
-  dwell_start_ms_ = now_ms;
+  phase_start_ms_ = now_ms;
   state_ = PlaybackState::kPlaying;
-  return PlaybackEvent::kCommandPoint;
+  resting_ = settings_.rest_ms > 0;
+  return resting_ ? PlaybackEvent::kRest : PlaybackEvent::kCommandPoint;
 }
 
 void Player::pause(uint32_t now_ms) {
   if (state_ != PlaybackState::kPlaying) return;
-  elapsed_at_pause_ms_ = now_ms - dwell_start_ms_;
+  elapsed_at_pause_ms_ = now_ms - phase_start_ms_;
   state_ = PlaybackState::kPaused;
 }
 
 PlaybackEvent Player::step(uint32_t now_ms) {
   if (state_ != PlaybackState::kPlaying) return PlaybackEvent::kNone;
-  const uint32_t elapsed = now_ms - dwell_start_ms_;
-  if (elapsed < settings_.dwell_ms) return PlaybackEvent::kNone;
-  // Advance from the scheduled end of the dwell, not from now, so a late poll does not drift.
-  // A poll more than a whole dwell late (a stalled loop, a coarse accelerated clock) restarts
-  // the schedule at now instead, so the unsigned difference stays below two dwells and never
-  // nears a wrap of the clock: exact for every dwell up to kMaxDwellMs.
-  if (elapsed - settings_.dwell_ms >= settings_.dwell_ms) {
-    dwell_start_ms_ = now_ms;
+  const uint32_t duration = resting_ ? settings_.rest_ms : settings_.dwell_ms;
+  const uint32_t elapsed = now_ms - phase_start_ms_;
+  if (elapsed < duration) return PlaybackEvent::kNone;
+  // Advance from the scheduled end of the phase, not from now, so a late poll does not drift.
+  // A poll more than a whole phase late (a stalled loop, a coarse accelerated clock) restarts
+  // the schedule at now instead, so the unsigned difference stays below two phases and never
+  // nears a wrap of the clock: exact for every dwell and rest up to kMaxDwellMs.
+  if (elapsed - duration >= duration) {
+    phase_start_ms_ = now_ms;
   } else {
-    dwell_start_ms_ += settings_.dwell_ms;
+    phase_start_ms_ += duration;
+  }
+  if (resting_) {
+    resting_ = false;  // the rest is over: point 0 of this loop
+    return PlaybackEvent::kCommandPoint;
   }
   if (++index_ >= point_count_) {
     index_ = 0;
@@ -45,6 +51,10 @@ PlaybackEvent Player::step(uint32_t now_ms) {
       index_ = point_count_ - 1;
       state_ = PlaybackState::kDone;
       return PlaybackEvent::kFinished;
+    }
+    if (settings_.rest_ms > 0) {
+      resting_ = true;
+      return PlaybackEvent::kRest;
     }
   }
   return PlaybackEvent::kCommandPoint;

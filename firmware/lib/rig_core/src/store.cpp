@@ -2,28 +2,12 @@
 
 #include <cstring>
 
-#include "rig/crc16.hpp"
 #include "rig/crc32.hpp"
 
 namespace rig {
 namespace {
 
-constexpr size_t kTrajectoryFirstPage = 0;
-constexpr size_t kBootRecordFirstPage = kTrajectorySlotPages;
-constexpr size_t kModelFirstPage = 24;
-static_assert(kModelFirstPage >= kBootRecordFirstPage + kBootRecordPages, "layout overlap");
-static_assert(kModelFirstPage + 2 * kModelSlotPages <= kStorePages, "layout beyond the region");
-
-constexpr uint32_t kTrajectoryMagic = 0x42544752u;  // "RGTB"
 constexpr uint32_t kRecordMagic = 0x31424752u;      // "RGB1"
-
-struct TrajectoryHeader {
-  uint32_t magic;
-  uint32_t length;
-  uint32_t crc16;  // CRC-16/CCITT-FALSE of the blob, in the low half
-};
-static_assert(sizeof(TrajectoryHeader) + kMaxStoredTrajectory <= kTrajectorySlotPages * kFlashPageSize,
-              "the stored trajectory does not fit its pages");
 
 void put_u32(uint8_t* p, uint32_t v) {
   p[0] = uint8_t(v);
@@ -41,49 +25,80 @@ constexpr size_t kRecordBytes = 24;
 
 }  // namespace
 
-StoredBytes Store::trajectory() const {
-  if (!present()) return StoredBytes{nullptr, 0};
-  const uint8_t* base = page(kTrajectoryFirstPage);
-  TrajectoryHeader header;
-  std::memcpy(&header, base, sizeof header);
-  if (header.magic != kTrajectoryMagic || header.length == 0 || header.length > kMaxStoredTrajectory) {
-    return StoredBytes{nullptr, 0};
+size_t Store::newest_trajectory_record(RecordState* state, uint32_t* sequence,
+                                       RecordSummary* summary) const {
+  size_t newest = kTrajectoryRecords;
+  if (!present()) return newest;
+  for (size_t r = 0; r < kTrajectoryRecords; ++r) {
+    uint32_t s = 0;
+    RecordSummary candidate;
+    const RecordState found =
+        rig::read_record(page(kTrajectoryFirstPage + r * kTrajectoryRecordPages), &s, &candidate);
+    // Sequence numbers grow by one per write; compare them wrap-safely.
+    if (found != RecordState::kInvalid &&
+        (newest == kTrajectoryRecords || int32_t(s - *sequence) > 0)) {
+      newest = r;
+      *state = found;
+      *sequence = s;
+      if (summary != nullptr) *summary = candidate;
+    }
   }
-  const uint8_t* blob = base + sizeof header;
-  if (crc16_ccitt_false(blob, header.length) != (header.crc16 & 0xFFFFu)) return StoredBytes{nullptr, 0};
-  return StoredBytes{blob, header.length};
+  return newest;
 }
 
-bool Store::save_trajectory(const uint8_t* blob, size_t length) {
-  if (!present() || length == 0 || length > kMaxStoredTrajectory) return false;
-  const TrajectoryHeader header = {kTrajectoryMagic, static_cast<uint32_t>(length),
-                                   crc16_ccitt_false(blob, length)};
-  const size_t total = sizeof header + length;
-  const size_t pages = (total + kFlashPageSize - 1) / kFlashPageSize;
-  uint8_t buffer[kFlashPageSize];
-  // Last page first: the header page goes last, so an interrupted save leaves no valid-looking
-  // header over a torn blob.
-  for (size_t step = 0; step < pages; ++step) {
-    const size_t p = pages - 1 - step;
-    std::memset(buffer, 0xFF, sizeof buffer);
-    for (size_t i = 0; i < kFlashPageSize; ++i) {
-      const size_t at = p * kFlashPageSize + i;
-      if (at < sizeof header) {
-        buffer[i] = reinterpret_cast<const uint8_t*>(&header)[at];
-      } else if (at < total) {
-        buffer[i] = blob[at - sizeof header];
-      }
-    }
-    if (!flash_.write_page(kTrajectoryFirstPage + p, buffer)) return false;
+size_t Store::next_trajectory_record(uint32_t* sequence) const {
+  RecordState state = RecordState::kInvalid;
+  uint32_t newest_sequence = 0;
+  const size_t newest = newest_trajectory_record(&state, &newest_sequence, nullptr);
+  if (newest == kTrajectoryRecords) {
+    *sequence = 1;
+    return 0;
   }
-  return true;
+  *sequence = newest_sequence + 1;
+  return (newest + 1) % kTrajectoryRecords;  // never the newest valid record
+}
+
+const uint8_t* Store::trajectory(RecordSummary* summary) const {
+  RecordState state = RecordState::kInvalid;
+  uint32_t sequence = 0;
+  RecordSummary found;
+  const size_t newest = newest_trajectory_record(&state, &sequence, &found);
+  if (newest == kTrajectoryRecords || state != RecordState::kTrajectory) return nullptr;
+  if (summary != nullptr) *summary = found;
+  return page(kTrajectoryFirstPage + newest * kTrajectoryRecordPages);
+}
+
+bool Store::save_trajectory(const Trajectory& trajectory, const PlaySettings& settings,
+                            const StoreOptions& options) {
+  const size_t length = record_data_length(trajectory);
+  if (!present() || !trajectory.loaded() || length > (kTrajectoryRecordPages - 1) * kFlashPageSize) {
+    return false;
+  }
+  uint32_t sequence = 0;
+  const size_t first = kTrajectoryFirstPage + next_trajectory_record(&sequence) * kTrajectoryRecordPages;
+  uint8_t buffer[kFlashPageSize];
+  uint32_t data_crc = 0;
+  // The data pages first, the header page (with both CRCs) last: until it is written the
+  // record reads as invalid, and the newest valid one (the previous trajectory) still counts.
+  for (size_t offset = 0; offset < length; offset += kFlashPageSize) {
+    const size_t n = length - offset < kFlashPageSize ? length - offset : kFlashPageSize;
+    std::memset(buffer, 0xFF, sizeof buffer);
+    record_data(trajectory, offset, buffer, n);
+    data_crc = crc32_update(data_crc, buffer, n);
+    if (!flash_.write_page(first + 1 + offset / kFlashPageSize, buffer)) return false;
+  }
+  encode_record_header(trajectory, settings, options, sequence, data_crc, buffer);
+  return flash_.write_page(first, buffer);
 }
 
 bool Store::clear_trajectory() {
   if (!present()) return false;
-  uint8_t erased[kFlashPageSize];
-  std::memset(erased, 0xFF, sizeof erased);
-  return flash_.write_page(kTrajectoryFirstPage, erased);
+  if (trajectory() == nullptr) return true;  // nothing stored: no flash write
+  uint32_t sequence = 0;
+  const size_t first = kTrajectoryFirstPage + next_trajectory_record(&sequence) * kTrajectoryRecordPages;
+  uint8_t buffer[kFlashPageSize];
+  encode_cleared_header(sequence, buffer);
+  return flash_.write_page(first, buffer);
 }
 
 const uint8_t* Store::slot(uint8_t s) const {

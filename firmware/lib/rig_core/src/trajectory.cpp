@@ -110,6 +110,7 @@ TrajectoryError Trajectory::set_shape(const ShapeParams& params) {
   if (error != TrajectoryError::kOk) return error;
   if (count == 0) return TrajectoryError::kEmpty;
   params_ = params;
+  kind_ = TrajectoryKind::kTargets;
   count_ = count;
   return TrajectoryError::kOk;
 }
@@ -118,24 +119,54 @@ TrajectoryError Trajectory::set_waypoints(const Point3* points, size_t count, bo
   for (size_t i = 0; i < count; ++i) {
     if (!finite(points[i])) return TrajectoryError::kNotFinite;
   }
-  const bool extend = append && params_.shape == Shape::kWaypoints;
+  const bool extend = append && kind_ == TrajectoryKind::kTargets && params_.shape == Shape::kWaypoints;
   const size_t base = extend ? count_ : 0;
   if (base + count > kMaxWaypoints) return TrajectoryError::kTooManyPoints;
   if (base + count == 0) return TrajectoryError::kEmpty;
   for (size_t i = 0; i < count; ++i) waypoints_[base + i] = points[i];
   params_ = ShapeParams{};
+  kind_ = TrajectoryKind::kTargets;
+  count_ = static_cast<uint32_t>(base + count);
+  return TrajectoryError::kOk;
+}
+
+TrajectoryError Trajectory::set_digit_points(const Point3* targets, const uint8_t* digits,
+                                             size_t count, uint8_t channels, bool append) {
+  if (channels == 0 || channels > kMaxChannels) return TrajectoryError::kBadChannels;
+  for (size_t i = 0; i < count; ++i) {
+    if (!finite(targets[i])) return TrajectoryError::kNotFinite;
+  }
+  const bool extend = append && kind_ == TrajectoryKind::kDigits && channels_ == channels;
+  const size_t base = extend ? count_ : 0;
+  if (base + count > kMaxWaypoints) return TrajectoryError::kTooManyPoints;
+  if (base + count == 0) return TrajectoryError::kEmpty;
+  for (size_t i = 0; i < count; ++i) {
+    waypoints_[base + i] = targets[i];
+    for (uint8_t c = 0; c < kMaxChannels; ++c) {
+      digits_[base + i][c] = c < channels ? digits[i * channels + c] : 0;
+    }
+  }
+  params_ = ShapeParams{};
+  kind_ = TrajectoryKind::kDigits;
+  channels_ = channels;
   count_ = static_cast<uint32_t>(base + count);
   return TrajectoryError::kOk;
 }
 
 void Trajectory::clear() {
   params_ = ShapeParams{};
+  kind_ = TrajectoryKind::kTargets;
   count_ = 0;
 }
 
 Point3 Trajectory::point(uint32_t k) const {
   if (params_.shape == Shape::kWaypoints) return waypoints_[k < kMaxWaypoints ? k : 0];
   return shape_point(params_, count_, k);
+}
+
+const uint8_t* Trajectory::digits(uint32_t k) const {
+  if (kind_ != TrajectoryKind::kDigits) return nullptr;
+  return digits_[k < kMaxWaypoints ? k : 0];
 }
 
 }  // namespace rig

@@ -1,6 +1,7 @@
 // The board's main-loop object: the same on the Due and the virtual Due. begin() zeroes the
 // outputs before anything else, then picks the model (a persisted upload if its slot checks
-// out, else the compiled-in one) and starts a stored trajectory; poll() is one non-blocking
+// out, else the compiled-in one) and starts the stored trajectory marked to play at power-up;
+// poll() is one non-blocking
 // pass: read the link, dispatch complete frames, watch the e-stop input and the link, step
 // playback, flush replies, kick the watchdog.
 #pragma once
@@ -70,8 +71,11 @@ class Board {
   rig_ErrorCode on_set_target(const rig_SetTarget& request);
   rig_ErrorCode on_set_limits(const rig_SetLimits& request);
   rig_ErrorCode on_load_trajectory(const rig_LoadTrajectory& request);
+  rig_ErrorCode on_load_digit_points(const rig_LoadDigitPoints& request);
+  rig_ErrorCode on_store_trajectory(const rig_StoreTrajectory& request);
   rig_ErrorCode on_clear_boot_trajectory();
   rig_ErrorCode on_play(uint32_t now);
+  rig_ErrorCode on_play_stored(uint32_t now);
   rig_ErrorCode on_clear_fault();
   rig_ErrorCode on_model_begin(const rig_ModelBegin& request);
   rig_ErrorCode on_model_chunk(const rig_ModelChunk& request);
@@ -83,6 +87,12 @@ class Board {
 
   void select_boot_model();
   bool model_usable() const;
+  // The loaded trajectory can be commanded: a digit trajectory of the board's channel count,
+  // or targets with a usable model.
+  bool trajectory_playable() const;
+  // A digit (learned) trajectory is stored: replacing it takes an explicit request.
+  bool store_holds_digits() const;
+  void start_playback(uint32_t now);
   void command_point(uint32_t now);
   void finish_playback(PlaybackState state);
   void start_boot_trajectory(uint32_t now);
@@ -109,6 +119,7 @@ class Board {
   Upload upload_;
   Trajectory trajectory_;
   PlaySettings play_settings_;
+  bool from_store_ = false;  // the loaded trajectory is the stored one
   Player player_;
   bool watchdog_reset_ = false;
 
@@ -132,7 +143,6 @@ class Board {
   rig_BoardMessage message_ = rig_BoardMessage_init_zero;
   uint8_t payload_[kMaxPayload] = {};
   uint8_t wire_[kMaxFrameOnWire] = {};
-  uint8_t blob_[kMaxStoredTrajectory] = {};
 };
 
 }  // namespace rig

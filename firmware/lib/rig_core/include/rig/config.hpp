@@ -7,7 +7,7 @@
 
 namespace rig {
 
-constexpr uint32_t kProtocolVersion = 1;
+constexpr uint32_t kProtocolVersion = 2;
 constexpr const char* kFirmwareVersion = "0.1.0";
 
 // Channels: a channel is one pressure regulator; the channel map sends it to a DAC output.
@@ -45,17 +45,28 @@ constexpr uint32_t kDefaultDwellMs = 5000;
 constexpr uint32_t kMaxDwellMs = 3600000;
 constexpr uint32_t kMaxLoops = 100000;
 constexpr float kLemniscateLengthPerRadius = 5.24411510858424f;
-constexpr size_t kMaxStoredTrajectory = 80 + kMaxWaypoints * 12;  // blob bytes
+// The vented rest before point 0 of every loop (PlaySettings.rest_ms): bounded like a dwell.
+constexpr uint32_t kMaxRestMs = kMaxDwellMs;
+
+// The stored trajectory (rig/trajectory_record.hpp): one, in two alternating records so a cut
+// write never loses the previous one. A record is a header page and the point data: at most
+// kMaxStoredPoints points of a target (3 x f32) and one digit byte per channel.
+constexpr size_t kMaxStoredPoints = kMaxWaypoints;
+constexpr size_t kStoredPointMaxBytes = 12 + kMaxChannels;
+constexpr size_t kStoredNameSize = 16;  // a label of up to 15 printable ASCII characters
 
 // The non-volatile store (rig/store.hpp): the Flash port's region, in 256-byte pages. The Due
 // maps all of flash bank 1 (256 KB); the virtual Due a file of the same size.
 constexpr size_t kFlashPageSize = 256;
 constexpr size_t kStorePages = 1024;
-constexpr size_t kTrajectorySlotPages = 16;   // header + kMaxStoredTrajectory
+constexpr size_t kTrajectoryRecordPages =
+    1 + (kMaxStoredPoints * kStoredPointMaxBytes + kFlashPageSize - 1) / kFlashPageSize;  // 21
+constexpr size_t kTrajectoryRecords = 2;      // the newer valid one counts
 constexpr size_t kBootRecordPages = 2;        // two copies, so a torn write leaves the other
-constexpr size_t kModelSlotPages = 500;       // each of the two model slots: 128,000 bytes
+constexpr size_t kModelSlotPages = 490;       // each of the two model slots: 125,440 bytes
 constexpr size_t kModelCapacity = kModelSlotPages * kFlashPageSize;
-static_assert(kTrajectorySlotPages + kBootRecordPages + 2 * kModelSlotPages <= kStorePages,
+static_assert(kTrajectoryRecords * kTrajectoryRecordPages + kBootRecordPages + 2 * kModelSlotPages <=
+                  kStorePages,
               "the store layout does not fit the flash region");
 
 // Model tables (rig/model_image.hpp): bounds of what the board evaluates.

@@ -7,6 +7,10 @@
 //               L = 5.24411510858424 r, n = max(4, round(L / s)) points
 // closed curves use theta_k = 2 pi k / n, k = 0..n-1; round is half away from zero.
 // Generated shapes are evaluated point by point (no storage); waypoints are stored.
+//
+// Two kinds of trajectory: targets (a shape or waypoints) that the board's model inverts point
+// by point, and digits (a learned trajectory): one whole-digit vector per point, played as it
+// is, with the target it aims at kept only for reports.
 #pragma once
 
 #include <cstddef>
@@ -17,6 +21,7 @@
 namespace rig {
 
 enum class Shape : uint8_t { kWaypoints = 0, kLine = 1, kCircle = 2, kLemniscate = 3 };
+enum class TrajectoryKind : uint8_t { kTargets = 0, kDigits = 1 };
 
 struct Point3 {
   float x, y, z;
@@ -39,6 +44,7 @@ enum class TrajectoryError : uint8_t {
   kBadRadius,      // radius <= 0 for a circle or lemniscate
   kTooManyPoints,  // more than kMaxGeneratedPoints, or waypoints beyond kMaxWaypoints
   kEmpty,          // a waypoint list with no points
+  kBadChannels,    // a digit point without exactly one digit per channel (1..kMaxChannels)
 };
 
 // Point count of a generated shape (0 for waypoints); sets *error when the parameters are
@@ -55,18 +61,29 @@ class Trajectory {
   TrajectoryError set_shape(const ShapeParams& params);
   // Replaces (append = false) or extends the waypoint list; all or nothing.
   TrajectoryError set_waypoints(const Point3* points, size_t count, bool append);
+  // Replaces or extends a digit trajectory: `count` targets and count x `channels` digits,
+  // point by point. Extends only a digit trajectory of as many channels; all or nothing.
+  TrajectoryError set_digit_points(const Point3* targets, const uint8_t* digits, size_t count,
+                                   uint8_t channels, bool append);
   void clear();
 
   bool loaded() const { return count_ > 0; }
+  TrajectoryKind kind() const { return kind_; }
   uint32_t point_count() const { return count_; }
   Point3 point(uint32_t k) const;
+  // A digit trajectory's command at point k: channels() digits (nullptr for a target kind).
+  const uint8_t* digits(uint32_t k) const;
+  uint8_t channels() const { return kind_ == TrajectoryKind::kDigits ? channels_ : 0; }
   const ShapeParams& params() const { return params_; }
   const Point3* waypoints() const { return waypoints_; }
 
  private:
   ShapeParams params_;
+  TrajectoryKind kind_ = TrajectoryKind::kTargets;
+  uint8_t channels_ = 0;
   uint32_t count_ = 0;
-  Point3 waypoints_[kMaxWaypoints] = {};
+  Point3 waypoints_[kMaxWaypoints] = {};  // waypoints, or a digit trajectory's targets
+  uint8_t digits_[kMaxWaypoints][kMaxChannels] = {};
 };
 
 }  // namespace rig
