@@ -132,22 +132,29 @@ class Trajectory:
 
 def play_standalone(client, tracker, trajectory: Trajectory, dwell_ms: int, time_scale: float,
                     points_file: PointsFile | None = None, settle_fraction=SETTLE_FRACTION,
-                    timeout_s: float = 30.0) -> list[MeasuredPoint]:
-    """Load the trajectory on the board, play it standalone, measure every point."""
-    if trajectory.shape == "waypoints":
-        status = client.load_trajectory("waypoints", waypoints=trajectory.targets, dwell_ms=dwell_ms,
-                                        standalone=True)
-    else:
-        status = client.load_trajectory(trajectory.shape, dwell_ms=dwell_ms, standalone=True,
-                                        **trajectory.parameters)
-    if status.point_count != len(trajectory.targets):
-        raise RuntimeError(f"{trajectory.name}: the board generated {status.point_count} points, "
-                           f"the host {len(trajectory.targets)}")
-    channels = len(status.digits)
+                    timeout_s: float = 30.0, start=None) -> list[MeasuredPoint]:
+    """Load the trajectory on the board, play it standalone, measure every point.
+
+    start: instead of loading and playing, a call that starts a playback of what the board
+    holds and returns its Status (client.play_stored: the stored trajectory, whose points come
+    from the telemetry); timeout_s must then cover its rest too."""
+    if start is None:
+        if trajectory.shape == "waypoints":
+            status = client.load_trajectory("waypoints", waypoints=trajectory.targets,
+                                            dwell_ms=dwell_ms, standalone=True)
+        else:
+            status = client.load_trajectory(trajectory.shape, dwell_ms=dwell_ms, standalone=True,
+                                            **trajectory.parameters)
+        if status.point_count != len(trajectory.targets):
+            raise RuntimeError(f"{trajectory.name}: the board generated {status.point_count} "
+                               f"points, the host {len(trajectory.targets)}")
+        start = client.play
     dwell_real = dwell_ms / 1000.0 / time_scale
     client.drain_telemetry()
     clock = BoardClock(time_scale)
-    clock.observe(client.play().uptime_ms)
+    status = start()
+    channels = len(status.digits)
+    clock.observe(status.uptime_ms)
     measured = []
     while True:
         telemetry = client.next_telemetry(timeout_s)

@@ -1,11 +1,12 @@
 """The ``host`` command. Each module of this package adds one group of subcommands:
 
 - `learning`: simulate, train, fk, ik, trajectory, study, demo
-- `bringup`: status, vent, estop, clear-fault, set-digits, set-limits, boot-trajectory (the
-  first hour at a rig)
+- `bringup`: status, vent, estop, clear-fault, set-digits, set-limits (the first hour at a rig)
 - `board`: export-model, flash, upload, info, virtual-rig (a standing virtual Due with a
   simulated robot and tracker)
 - `play`: play (a trajectory open loop, standalone or streamed, measured)
+- `stored`: boot-trajectory show|clear|store (the trajectory the board keeps in flash, plain or
+  learned) and the `stored` trajectory of play
 - `characterization`: plan, calibrate, register, characterize
 - `tracking`: import-c3d
 - `acquisition`: acquire, acquire-status, acquire-export (durable, resumable static samples)
@@ -16,10 +17,11 @@ from __future__ import annotations
 
 import sys
 
-from host.cli import acquisition, board, bringup, characterization, learning, play, tracking
+from host.cli import (acquisition, board, bringup, characterization, learning, play, stored,
+                      tracking)
 from host.cli.common import EXIT_BAD_INPUT, CommandError, Parser
 
-COMMAND_GROUPS = (learning, bringup, board, play, characterization, tracking, acquisition)
+COMMAND_GROUPS = (learning, bringup, board, play, stored, characterization, tracking, acquisition)
 
 
 def build_parser():

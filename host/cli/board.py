@@ -150,10 +150,9 @@ def info_summary(info, model_path=None) -> list[str]:
     lines.append(f"storage: {'yes, models up to ' + str(info.model_capacity) + ' bytes' if info.persistent_storage else 'none'}; "
                  f"e-stop input {'wired' if info.estop_input else 'none'}; "
                  f"watchdog reset {'yes' if info.watchdog_reset else 'no'}")
-    b = info.boot_trajectory
-    lines.append("boot trajectory: " + (f"{rig_pb2.TrajectoryShape.Name(b.shape).removeprefix('TRAJECTORY_').lower()}, "
-                                        f"{b.point_count} points, dwell {b.dwell_ms} ms, {b.loops} loop(s)"
-                                        if b.present else "none"))
+    from host.cli.bringup import boot_trajectory_text
+    lines.append(f"stored trajectory: {boot_trajectory_text(info)}"
+                 + (f" (capacity {info.stored_capacity} points)" if info.stored_capacity else ""))
     return lines
 
 
@@ -300,7 +299,9 @@ def register(sub):
     p = sub.add_parser("info", help="what the board is and runs",
                        description="Board id, firmware and protocol version, the model it runs and "
                        "where that came from (compiled in, uploaded, persisted), limits, fault "
-                       "state, stored trajectory.")
+                       "state, the stored trajectory (kind, points, the model it was learned "
+                       "with, passes, the error at the kept pass, whether it plays at power-up) "
+                       "and the store's capacity.")
     p.add_argument("--model", metavar="MODEL", help="also say whether the board runs this model file")
     p.add_argument("--json", action="store_true", help="print Info and Status as JSON")
     add_rig_arguments(p, virtual_time_scale=1.0)

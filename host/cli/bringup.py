@@ -1,6 +1,6 @@
 """`host` commands for the first hour at a rig: status, vent, estop, clear-fault, set-digits,
-set-limits, boot-trajectory show|clear. Each opens the board given by --port, the Due found by
-its USB ids, or a virtual Due started for the one command (--virtual; host.rig.connect)."""
+set-limits. Each opens the board given by --port, the Due found by its USB ids, or a virtual Due
+started for the one command (--virtual; host.rig.connect). (boot-trajectory: host.cli.stored.)"""
 from __future__ import annotations
 
 import argparse
@@ -64,23 +64,44 @@ def _numbers(values):
 
 
 def boot_trajectory_record(info):
+    """The stored trajectory Info reports (None when nothing is stored), as JSON-ready values."""
     from host.rig import rig_pb2
     stored = info.boot_trajectory
-    if not stored.present:
+    if not (stored.stored or stored.present):  # a protocol 1 board stores only boot ones
         return None
-    return {"shape": _enum(rig_pb2.TrajectoryShape, stored.shape, "TRAJECTORY_"),
-            "point_count": stored.point_count, "dwell_ms": stored.dwell_ms,
-            "loops": stored.loops}
+    record = {"kind": _enum(rig_pb2.TrajectoryKind, stored.kind, "TRAJECTORY_KIND_"),
+              "shape": _enum(rig_pb2.TrajectoryShape, stored.shape, "TRAJECTORY_"),
+              "name": stored.name, "point_count": stored.point_count,
+              "dwell_ms": stored.dwell_ms, "loops": stored.loops, "rest_ms": stored.rest_ms,
+              "plays_at_power_up": stored.present, "learned": None}
+    if stored.HasField("learned"):
+        learned = stored.learned
+        record["learned"] = {"model_id": learned.model_id.hex() or None, "passes": learned.passes,
+                             "kept_pass": learned.kept_pass,
+                             "error_mean_mm": round(learned.error_mean_mm, 4),
+                             "error_max_mm": round(learned.error_max_mm, 4)}
+    return record
 
 
 def boot_trajectory_text(info):
+    """One line saying what the board stores: kind, points, settings, what the learning
+    recorded, whether it plays at power-up."""
     record = boot_trajectory_record(info)
     if not info.persistent_storage:
         return "none: the board reports no persistent storage"
     if record is None:
         return "none stored"
-    return (f"{record['shape']}, {record['point_count']} points, dwell {record['dwell_ms']} ms, "
-            f"{max(1, record['loops'])} loop(s), played standalone after every reset")
+    what = "learned digits" if record["kind"] == "digits" else record["shape"]
+    name = f"{record['name']!r}: " if record["name"] and record["name"] != what else ""
+    text = (f"{name}{what}, {record['point_count']} points, dwell {record['dwell_ms']} ms, "
+            f"rest {record['rest_ms'] / 1000:g} s, {max(1, record['loops'])} loop(s)")
+    learned = record["learned"]
+    if learned is not None:
+        text += (f"; learned with model {learned['model_id'] or '(none)'} in {learned['passes']} "
+                 f"pass(es), kept pass {learned['kept_pass']}: {learned['error_mean_mm']:.2f} mm "
+                 f"mean, {learned['error_max_mm']:.2f} max")
+    return text + ("; played standalone after every reset" if record["plays_at_power_up"] else
+                   "; not played at power-up (host play stored plays it)")
 
 
 def status_record(info, status):
@@ -132,7 +153,7 @@ def status_lines(info, status):
            if r["link_lost"]
            else "not lost"),
         f"model         {model}",
-        f"boot          {boot_trajectory_text(info)}",
+        f"stored        {boot_trajectory_text(info)}",
         f"e-stop input  {estop}",
         f"uptime        {r['uptime_ms'] / 1000:.3f} s, {r['bad_frames']} bad frame(s), "
         f"{r['dropped_frames']} dropped frame(s)",
@@ -263,19 +284,6 @@ def cmd_set_limits(args):
     ])
 
 
-@board_command
-def cmd_boot_trajectory(args):
-    with _open(args) as board:
-        client = board.client
-        if args.action == "clear":
-            client.clear_boot_trajectory()
-        info = client.info()
-    record = {"persistent_storage": info.persistent_storage,
-              "boot_trajectory": boot_trajectory_record(info)}
-    lines = ["boot trajectory removed"] if args.action == "clear" else []
-    _report(args, record, lines + [f"boot trajectory: {boot_trajectory_text(info)}"])
-
-
 # ----------------------------------------------------------------------------- parser
 def register(sub):
     """Add the bring-up commands to the `host` subparsers."""
@@ -322,8 +330,3 @@ def register(sub):
     p.add_argument("--link-timeout-ms", type=link_timeout_ms, metavar="MS",
                    help="vent after MS ms of host silence (board ms, %d..%d)" % LINK_TIMEOUT_RANGE_MS)
 
-    p = command("boot-trajectory", cmd_boot_trajectory,
-                "show or clear the trajectory the board plays after a reset",
-                "show: the trajectory the board's store plays standalone after every reset. "
-                "clear: remove it.")
-    p.add_argument("action", choices=["show", "clear"])

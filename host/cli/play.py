@@ -18,11 +18,11 @@ OUTSIDE_FACTOR = 3.0  # predicted error above 3 x the model's validation error, 
 OUTSIDE_MIN_MM = 2.0  # the target lies outside what the model was trained on
 
 
-def trajectory_from_args(args):
+def trajectory_from_args(args, command="host play"):
     """The Trajectory to play: a shape from the trajectory flags, or the x,y,z rows of a CSV."""
     from host.playback import Trajectory
     if args.trajectory in TRAJECTORY_SHAPES:
-        targets, parameters = trajectory_shape_from_args("host play", args.trajectory, args)
+        targets, parameters = trajectory_shape_from_args(command, args.trajectory, args)
         return Trajectory(args.trajectory, targets, args.trajectory, parameters)
     from host.data import load_dataset
     path = Path(args.trajectory)
@@ -91,6 +91,11 @@ def cmd_play(args):
     from host.runs import new_run_folder, versions
     from host.tracking.select import open_tracker
 
+    if args.trajectory == "stored":
+        from host.cli.stored import cmd_play_stored
+        return cmd_play_stored(args)
+    if args.dwell_ms is None:
+        args.dwell_ms = DEFAULT_DWELL_MS
     trajectory = trajectory_from_args(args)
     if "streamed" in modes_of(args) and args.model is None:
         raise CommandError("--mode streamed needs --model MODEL: the host solves every target with it")
@@ -187,13 +192,17 @@ def register(sub):
                        "streamed: the host solves every target with the full model and sends the "
                        "digits. After each point's dwell the tracker's steady tip is recorded. "
                        "Writes RUN/points.csv, report.md (thesis Table 4.4 layout), a PNG per "
-                       "trajectory (Figures 4.31-4.33 style) and run.json.")
-    p.add_argument("trajectory", metavar="TRAJECTORY", help="line, circle, lemniscate, or a CSV of x,y,z targets")
+                       "trajectory (Figures 4.31-4.33 style) and run.json. `host play stored` plays "
+                       "the trajectory the board stores (host boot-trajectory store) from point 0, "
+                       "standalone, after its vented rest: a playback running from power-up is "
+                       "stopped first.")
+    p.add_argument("trajectory", metavar="TRAJECTORY", help="line, circle, lemniscate, a CSV of "
+                   "x,y,z targets, or stored (what the board stores: its own dwell and rest)")
     add_trajectory_shape_arguments(p)
     p.add_argument("--model", metavar="MODEL", help="a model file: uploaded first for standalone "
                    "(unless the board runs it), solved with for streamed")
     p.add_argument("--mode", choices=("standalone", "streamed", "both"), default="standalone")
-    p.add_argument("--dwell-ms", type=positive_int, default=DEFAULT_DWELL_MS, metavar="MS",
+    p.add_argument("--dwell-ms", type=positive_int, default=None, metavar="MS",
                    help=f"hold of each point, board milliseconds (default {DEFAULT_DWELL_MS})")
     p.add_argument("--tracker", type=tracker_spec, metavar="SPEC", help=TRACKER_HELP + " (default "
                    "sim with --virtual)")

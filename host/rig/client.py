@@ -10,6 +10,7 @@ thread keeps a hosted session's link alive while the caller waits (for telemetry
 from __future__ import annotations
 
 import math
+import numbers
 import secrets
 import threading
 import time
@@ -29,6 +30,8 @@ FORBIDDEN_BAUDRATE = 1200
 DEFAULT_BAUDRATE = 115200
 MAX_CHANNELS = 8          # rig.options: SetDigits.digits max_count
 WAYPOINTS_PER_CHUNK = 16  # rig.options: LoadTrajectory.waypoints max_count
+DIGIT_POINTS_PER_CHUNK = 12  # rig.options: LoadDigitPoints.points max_count
+STORED_NAME_MAX = 15      # rig.options: StoreTrajectory.name max_size 16 (with its NUL)
 MODEL_CHUNK = 256         # rig.options: ModelChunk.data max_size (one flash page)
 TELEMETRY_QUEUE_LENGTH = 4096
 FRAME_ERRORS_KEPT = 256
@@ -56,6 +59,9 @@ ANSWER_BODY = {
     "pause": "status",
     "stop": "status",
     "clear_boot_trajectory": "status",
+    "load_digit_points": "status",
+    "store_trajectory": "info",
+    "play_stored": "status",
     "model_begin": "upload",
     "model_chunk": "upload",
     "model_commit": "info",
@@ -106,9 +112,10 @@ def _vec3(name: str, value: Sequence[float] | None) -> rig_pb2.Vec3 | None:
 
 
 def _whole(name: str, value: int, limit: int) -> int:
-    """value as an int in 0..limit; ValueError naming the field otherwise."""
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        if value == int(value) and 0 <= value <= limit:
+    """value (an int, a whole float, or a numpy number) as an int in 0..limit; ValueError naming
+    the field otherwise."""
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        if math.isfinite(value) and value == int(value) and 0 <= value <= limit:
             return int(value)
     raise ValueError(f"{name} must be an integer 0-{limit}, got {value!r}")
 
@@ -118,6 +125,35 @@ def _digits(name: str, values: Iterable[int], limit: int) -> list[int]:
     if len(digits) > MAX_CHANNELS:
         raise ValueError(f"{name}: at most {MAX_CHANNELS} channels, got {len(digits)}")
     return [_whole(f"{name}[{channel}] (digit)", v, limit) for channel, v in enumerate(digits)]
+
+
+def board_label(name: str) -> str:
+    """The stored trajectory's name as the board keeps it: printable ASCII, at most
+    STORED_NAME_MAX characters (every other character becomes '_')."""
+    return "".join(c if " " <= c <= "~" else "_" for c in str(name))[:STORED_NAME_MAX]
+
+
+def _learning(learned) -> rig_pb2.Learning:
+    """rig.Learning from a mapping with model_id (16 bytes or 32 hex digits, or empty),
+    passes, kept_pass, error_mean_mm, error_max_mm; ValueError naming the field."""
+    model_id = learned.get("model_id") or b""
+    if isinstance(model_id, str):
+        try:
+            model_id = bytes.fromhex(model_id)
+        except ValueError:
+            raise ValueError(f"learned model_id must be 32 hex digits, got {model_id!r}") from None
+    if len(model_id) not in (0, 16):
+        raise ValueError(f"learned model_id must be 16 bytes, got {len(model_id)}")
+    passes = _whole("learned passes", learned.get("passes", 0), UINT32_MAX)
+    kept = _whole("learned kept_pass", learned.get("kept_pass", 0), max(passes, 0))
+    if passes and kept < 1:
+        raise ValueError(f"learned kept_pass must be 1-{passes}, got {kept}")
+    mean = _finite("learned error_mean_mm", learned.get("error_mean_mm", 0.0))
+    largest = _finite("learned error_max_mm", learned.get("error_max_mm", 0.0))
+    if not 0 <= mean <= largest:
+        raise ValueError(f"learned errors must be 0 <= mean <= max mm, got {mean!r} and {largest!r}")
+    return rig_pb2.Learning(model_id=bytes(model_id), passes=passes, kept_pass=kept,
+                            error_mean_mm=mean, error_max_mm=largest)
 
 
 def heartbeat_period_s(link_timeout_ms: int, time_scale: float = 1.0) -> float:
@@ -326,13 +362,15 @@ class RigClient:
         waypoints: Sequence[Sequence[float]] = (),
         dwell_ms: int = 0,
         loops: int = 0,
+        rest_ms: int = 0,
         start_at_boot: bool = False,
         standalone: bool = False,
     ) -> rig_pb2.Status:
         """Load a line, circle, lemniscate (thesis eq. 4.3-4.5) or waypoint list on the board.
 
         Waypoint lists longer than one message holds are sent in chunks, the later ones with
-        append set. Returns the Status answering the last chunk (point_count: the whole list).
+        append set. rest_ms: a vented rest before point 0 of every loop (board ms). Returns the
+        Status answering the last chunk (point_count: the whole list).
         """
         if isinstance(shape, str):
             if shape not in _SHAPES:
@@ -346,7 +384,8 @@ class RigClient:
             centre=_vec3("centre", centre), radius=_finite("radius", radius),
             rotation_x_deg=_finite("rotation_x_deg", rotation_x_deg),
             spacing=_finite("spacing", spacing), dwell_ms=_whole("dwell_ms", dwell_ms, UINT32_MAX),
-            loops=_whole("loops", loops, UINT32_MAX), start_at_boot=bool(start_at_boot),
+            loops=_whole("loops", loops, UINT32_MAX), rest_ms=_whole("rest_ms", rest_ms, UINT32_MAX),
+            start_at_boot=bool(start_at_boot),
             standalone=bool(standalone),
         )
         chunks = [points[i : i + WAYPOINTS_PER_CHUNK] for i in range(0, len(points), WAYPOINTS_PER_CHUNK)]
@@ -355,6 +394,62 @@ class RigClient:
             message = rig_pb2.LoadTrajectory(waypoints=chunk, append=index > 0, **common)
             status = self._call("load_trajectory", message)
         return status
+
+    def load_digit_trajectory(
+        self,
+        targets: Sequence[Sequence[float]],
+        digits: Sequence[Sequence[int]],
+        *,
+        dwell_ms: int = 0,
+        loops: int = 0,
+        rest_ms: int = 0,
+        standalone: bool = False,
+    ) -> rig_pb2.Status:
+        """Load a digit trajectory: per point the target (mm, for reports) and the whole-digit
+        command the board plays as it is (no model). Sent in chunks of DIGIT_POINTS_PER_CHUNK,
+        every chunk after the first with append; each carries dwell, loops, rest and standalone.
+        Digits above the board's limits load, and are clamped (and flagged) when played."""
+        points = [_vec3(f"targets[{i}]", p) for i, p in enumerate(targets)]
+        commands = [_digits(f"digits[{i}]", row, 255) for i, row in enumerate(digits)]
+        if not points:
+            raise ValueError("a digit trajectory needs at least one point")
+        if len(commands) != len(points):
+            raise ValueError(f"{len(points)} targets but {len(commands)} digit rows")
+        settings = dict(dwell_ms=_whole("dwell_ms", dwell_ms, UINT32_MAX),
+                        loops=_whole("loops", loops, UINT32_MAX),
+                        rest_ms=_whole("rest_ms", rest_ms, UINT32_MAX), standalone=bool(standalone))
+        status = None
+        for first in range(0, len(points), DIGIT_POINTS_PER_CHUNK):
+            chunk = [rig_pb2.DigitPoint(target=point, digits=bytes(row)) for point, row in
+                     zip(points[first:first + DIGIT_POINTS_PER_CHUNK],
+                         commands[first:first + DIGIT_POINTS_PER_CHUNK])]
+            status = self._call("load_digit_points", rig_pb2.LoadDigitPoints(
+                points=chunk, append=first > 0, **settings))
+        return status
+
+    def store_trajectory(self, *, boot: bool = False, replace: bool = False, name: str = "",
+                         learned=None) -> rig_pb2.Info:
+        """Store the loaded trajectory (either kind, with its dwell, loops and rest) in the
+        board's flash; boot: also play it standalone after every reset. A stored digit (learned)
+        trajectory is replaced only with replace (else RigError ERR_STORE_OCCUPIED). name is
+        kept as board_label(name). learned: a mapping of what the learning recorded (model_id,
+        passes, kept_pass, error_mean_mm, error_max_mm). Returns Info with the stored view."""
+        message = rig_pb2.StoreTrajectory(boot=bool(boot), replace=bool(replace),
+                                          name=board_label(name))
+        if learned is not None:
+            message.learned.CopyFrom(_learning(learned))
+        return self._call("store_trajectory", message)
+
+    def stored_trajectory(self) -> rig_pb2.StoredTrajectory | None:
+        """What the board stores (Info.boot_trajectory), or None when nothing is stored."""
+        stored = self.info().boot_trajectory
+        return stored if stored.stored else None
+
+    def play_stored(self) -> rig_pb2.Status:
+        """Load the stored trajectory and play it standalone from point 0 (its rest first,
+        vented). Refused while a playback runs (RigError ERR_BUSY: stop first) and with nothing
+        stored (ERR_NO_TRAJECTORY)."""
+        return self._call("play_stored", rig_pb2.PlayStored())
 
     def play(self) -> rig_pb2.Status:
         return self._call("play", rig_pb2.Play())

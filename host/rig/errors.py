@@ -14,11 +14,15 @@ ERROR_MEANINGS = {
     rig_pb2.ERR_INVALID: "the request's arguments are invalid",
     rig_pb2.ERR_FAULT: "the board is in the latched fault state (send clear_fault first)",
     rig_pb2.ERR_NO_MODEL: "set target needs a loaded model and the board has none",
-    rig_pb2.ERR_NO_TRAJECTORY: "play needs a loaded trajectory and the board has none",
+    rig_pb2.ERR_NO_TRAJECTORY: (
+        "play needs a loaded trajectory (play_stored a stored one, store_trajectory a loaded "
+        "one) and the board has none"),
     rig_pb2.ERR_BUSY: "refused while a trajectory is playing or paused (stop or vent first)",
     rig_pb2.ERR_UNSUPPORTED: "the board does not know this request (older firmware?)",
     rig_pb2.ERR_STORAGE: "the board has no persistent storage, or writing its flash failed",
     rig_pb2.ERR_MODEL_REJECTED: "the uploaded model failed one of the board's checks",
+    rig_pb2.ERR_STORE_OCCUPIED: (
+        "the board stores a learned (digit) trajectory: replace it explicitly or clear it first"),
 }
 
 # One sentence per rig.ModelCheck: why the board refused an uploaded model

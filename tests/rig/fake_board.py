@@ -77,6 +77,7 @@ PROTOCOL_ANSWER = {
     "set_limits": "info", "load_trajectory": "status", "play": "status", "pause": "status",
     "stop": "status", "clear_boot_trajectory": "status", "model_begin": "upload",
     "model_chunk": "upload", "model_commit": "info", "model_revert": "info",
+    "load_digit_points": "status", "store_trajectory": "info", "play_stored": "status",
 }
 
 

@@ -185,15 +185,16 @@ def test_boot_trajectory_show_and_clear(fake_board, capsys):
             stored["present"] = False
         return [typed_answer(request)]
 
-    board = fake_board(handler)
+    board = fake_board(handler)  # a protocol 1 board: it stores only boot trajectories
     code, out, _ = run(capsys, "boot-trajectory", "show", "--port", board.path)
-    assert code == 0 and out == ("boot trajectory: circle, 16 points, dwell 5000 ms, 2 loop(s), "
-                                 "played standalone after every reset\n")
+    assert code == 0 and out == ("stored trajectory: circle, 16 points, dwell 5000 ms, rest 0 s, "
+                                 "2 loop(s); played standalone after every reset\n")
     code, out, _ = run(capsys, "boot-trajectory", "show", "--port", board.path, "--json")
-    assert json.loads(out)["boot_trajectory"] == {"shape": "circle", "point_count": 16,
-                                                  "dwell_ms": 5000, "loops": 2}
+    assert json.loads(out)["boot_trajectory"] == {
+        "kind": "targets", "shape": "circle", "name": "", "point_count": 16, "dwell_ms": 5000,
+        "loops": 2, "rest_ms": 0, "plays_at_power_up": True, "learned": None}
     code, out, _ = run(capsys, "boot-trajectory", "clear", "--port", board.path)
-    assert code == 0 and out == "boot trajectory removed\nboot trajectory: none stored\n"
+    assert code == 0 and out == "stored trajectory removed\nstored trajectory: none stored\n"
     assert board.bodies().count("clear_boot_trajectory") == 1
     assert "vent" not in board.bodies()  # a query or a clear leaves the outputs alone
 

@@ -163,6 +163,10 @@ def test_every_call_returns_its_typed_body(fake_board):
         "stop": (client.stop, rig_pb2.Status),
         "clear_boot_trajectory": (client.clear_boot_trajectory, rig_pb2.Status),
         "model_revert": (client.revert_model, rig_pb2.Info),
+        "load_digit_points": (lambda: client.load_digit_trajectory([(1, 2, 3)], [(4, 5, 6)]),
+                              rig_pb2.Status),
+        "store_trajectory": (lambda: client.store_trajectory(boot=True), rig_pb2.Info),
+        "play_stored": (client.play_stored, rig_pb2.Status),
     }
     upload = ["model_begin", "model_chunk", "model_chunk", "model_commit"]  # 300 bytes: 2 chunks
     assert set(calls) | {"heartbeat"} | set(upload) == set(ANSWER_BODY)
