@@ -1,5 +1,6 @@
-"""The learned-trajectory file: what `host learn-trajectory` keeps of its best pass, in RUN/, and
-what `host boot-trajectory store FILE` puts on a board.
+"""The learned-trajectory file: what `host learn-trajectory` keeps of its best pass, as
+RUN/learned_trajectory.json (FILE_NAME), and what `host boot-trajectory store FILE` puts on a
+board.
 
 A learned trajectory is one whole-digit command per point, found on the rig by iterative
 learning from the tracker, played by the board as it is (no model, no inverse: protocol 2's
@@ -45,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+FILE_NAME = "learned_trajectory.json"  # in a learn-trajectory RUN folder
 FORMAT = "softarm-learned-trajectory"
 VERSION = 1
 KIND = "digits"

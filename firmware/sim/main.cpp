@@ -33,7 +33,7 @@ const char kUsage[] =
     "Runs the rig firmware core on a pseudo-terminal; prints 'pty <path>' once it is ready.\n"
     "  --dac-udp PORT     send 'latch <board_ms> <c0>..<c7>' to 127.0.0.1:PORT on every LDAC\n"
     "  --time-scale K     board clock runs K times real time (default 1)\n"
-    "  --store PATH       the board's flash (256 KB file: boot trajectory, uploaded models);\n"
+    "  --store PATH       the board's flash (256 KB file: stored trajectory, uploaded models);\n"
     "                     created erased when missing (default: in memory, kept for no reset)\n"
     "  --board-id ID      Info.board_id, at most 15 characters (default virtual-due)\n"
     "  --estop-file PATH  hardware e-stop input: active while PATH exists (default: none wired)\n"
