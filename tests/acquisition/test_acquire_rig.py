@@ -373,7 +373,7 @@ def test_the_export_trains_and_carries_the_metadata_and_the_registered_frame(sta
     assert base.input_unit == "digits"
     comments = "\n".join(base.comments)
     for needed in ("plan: grid", "sha256", "robot: the standing simulated rig's robot",
-                   "plan limits 82 82 82", "board: virtual-due, firmware", "protocol 1",
+                   "plan limits 82 82 82", "board: virtual-due, firmware", "protocol 2",
                    f"tracker: {rig.tracker} (frame simulated)", "sampling: fixed dwell 5 s",
                    "registered from simulated"):
         assert needed in comments, needed

@@ -1,6 +1,8 @@
 // The rig::Flash contract (rig/hal.hpp) as one typed GoogleTest suite, run against every
 // implementation: the Due's EefcFlash over a fake EEFC (test_due_eefc_flash.cpp) and the virtual
-// Due's file-backed flash. An implementation joins with a fixture factory and one line:
+// Due's file-backed flash; the last test is what the store (rig/store.hpp) builds on it, a power
+// cut at any page write of a stored trajectory. An implementation joins with a fixture factory
+// and one line:
 //
 //   struct MyFlashFactory {
 //     static constexpr size_t kPages = 1024;  // page_count() the port must report
@@ -23,6 +25,7 @@
 #include <vector>
 
 #include "rig/hal.hpp"
+#include "rig/store.hpp"
 
 namespace flash_contract {
 
@@ -47,6 +50,45 @@ inline std::vector<uint8_t> snapshot(const rig::Flash& flash) {
 inline std::vector<uint8_t> page_of(const rig::Flash& flash, size_t page) {
   const uint8_t* first = flash.data() + page * kPageSize;
   return std::vector<uint8_t>(first, first + kPageSize);
+}
+
+// A power cut on top of any port: `writes_left` more page writes go through, the next one
+// leaves its page with only its first half programmed (the rest erased), and every later one
+// fails: the board has no power.
+class PowerCut final : public rig::Flash {
+ public:
+  PowerCut(rig::Flash& port, int writes_left) : port_(port), writes_left_(writes_left) {}
+  size_t page_count() const override { return port_.page_count(); }
+  const uint8_t* data() const override { return port_.data(); }
+  bool persistent() const override { return port_.persistent(); }
+  bool write_page(size_t page, const uint8_t* bytes) override {
+    if (writes_left_-- > 0) return port_.write_page(page, bytes);
+    if (!cut_) {
+      cut_ = true;
+      std::vector<uint8_t> torn(kPageSize, 0xFF);
+      std::memcpy(torn.data(), bytes, kPageSize / 2);
+      port_.write_page(page, torn.data());
+    }
+    return false;
+  }
+
+ private:
+  rig::Flash& port_;
+  int writes_left_;
+  bool cut_ = false;
+};
+
+// A digit trajectory of n points on 3 channels, distinct per seed.
+inline rig::Trajectory digit_trajectory(size_t n, int seed) {
+  std::vector<rig::Point3> targets;
+  std::vector<uint8_t> digits;
+  for (size_t k = 0; k < n; ++k) {
+    targets.push_back(rig::Point3{float(k), float(seed), -185.0f});
+    for (int c = 0; c < 3; ++c) digits.push_back(uint8_t((k + c * 11 + seed * 5) % 256));
+  }
+  rig::Trajectory t;
+  t.set_digit_points(targets.data(), digits.data(), n, 3, false);
+  return t;
 }
 
 }  // namespace flash_contract
@@ -172,8 +214,39 @@ TYPED_TEST_P(FlashContract, EveryPageIndexCanBeWritten) {
   }
 }
 
+TYPED_TEST_P(FlashContract, APowerCutAtAnyPageWriteOfAStoredTrajectoryLeavesTheOldOneOrTheNew) {
+  using flash_contract::digit_trajectory;
+  const rig::Trajectory next = digit_trajectory(rig::kMaxStoredPoints, 2);
+  rig::PlaySettings settings;
+  settings.dwell_ms = 100;
+  const int writes = 1 + int(rig::kMaxStoredPoints * 15 / rig::Flash::kPageSize);  // 15 data pages
+  for (int k = 0; k <= writes; ++k) {
+    const rig::Trajectory previous = digit_trajectory(10 + k, 1);  // a new "previous" each time
+    {
+      rig::Store store(this->flash());
+      ASSERT_TRUE(store.save_trajectory(previous, settings, rig::StoreOptions{}));
+      flash_contract::PowerCut cut(this->flash(), k);
+      rig::Store cut_store(cut);
+      ASSERT_EQ(cut_store.save_trajectory(next, settings, rig::StoreOptions{}), k >= writes) << k;
+    }
+    rig::Store after(this->power_cycle());
+    rig::RecordSummary summary;
+    const uint8_t* record = after.trajectory(&summary);
+    ASSERT_NE(record, nullptr) << "cut at write " << k << ": nothing stored";
+    rig::Trajectory loaded;
+    ASSERT_TRUE(rig::load_record(record, &loaded, &settings));
+    const rig::Trajectory& expected = k >= writes ? next : previous;
+    ASSERT_EQ(loaded.point_count(), expected.point_count()) << "cut at write " << k;
+    for (uint32_t i = 0; i < expected.point_count(); ++i) {
+      ASSERT_EQ(std::memcmp(loaded.digits(i), expected.digits(i), 3), 0) << k << " point " << i;
+      ASSERT_EQ(loaded.point(i).y, expected.point(i).y) << k << " point " << i;
+    }
+  }
+}
+
 REGISTER_TYPED_TEST_SUITE_P(FlashContract, MapsAllItsPagesAsOneRegion, WrittenPageReadsBackExactly,
                             TakesSourceBytesAtAnyAlignment, WritingAPageLeavesEveryOtherPageAlone,
                             RewritingAPageReplacesAllOfIt, OutOfRangePageIsRefusedAndChangesNothing,
                             ControllerErrorIsReported, ContentSurvivesAPowerCycle,
-                            EveryPageIndexCanBeWritten);
+                            EveryPageIndexCanBeWritten,
+                            APowerCutAtAnyPageWriteOfAStoredTrajectoryLeavesTheOldOneOrTheNew);

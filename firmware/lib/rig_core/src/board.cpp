@@ -36,8 +36,8 @@ static_assert(int(Shape::kWaypoints) == rig_TrajectoryShape_TRAJECTORY_WAYPOINTS
 static_assert(int(TrajectoryKind::kTargets) == rig_TrajectoryKind_TRAJECTORY_KIND_TARGETS &&
                   int(TrajectoryKind::kDigits) == rig_TrajectoryKind_TRAJECTORY_KIND_DIGITS,
               "rig::TrajectoryKind must match rig.TrajectoryKind");
-// The stored trajectory's bounds are the wire's: a name and a model id fit their fields, a
-// digit point carries one byte per channel, and a digit chunk is no larger than a waypoint one.
+// The stored trajectory's bounds are the wire's: a name and a model id fit their fields, and a
+// digit point carries one byte per channel.
 static_assert(sizeof(rig_StoreTrajectory{}.name) == kStoredNameSize &&
                   sizeof(rig_StoredTrajectory{}.name) == kStoredNameSize,
               "stored names are kStoredNameSize bytes (rig.options)");
