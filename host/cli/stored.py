@@ -5,6 +5,11 @@ The board stores one trajectory: a plain one (a shape or a targets list, inverte
 model point by point) or a learned one (a whole-digit command per point, from
 `host learn-trajectory`: a file host.learned_trajectory reads), with a flag saying whether it
 also plays standalone at power-up. A learned trajectory is never replaced without --replace.
+
+For a command that learns one (`host learn-trajectory`): `check_storable(info, ...)` refuses,
+before anything moves, what the board could not store (no persistent storage, more points than
+Info.stored_capacity, another channel count, a learned trajectory stored and no replace);
+`store_learned(client, learned, boot=..., replace=...)` then puts it on the board.
 """
 from __future__ import annotations
 
@@ -82,29 +87,41 @@ def _learned_trajectory(args):
     return LearnedTrajectory.load(args.trajectory)
 
 
-def _check_store(args, client, info, status, points, channels):
-    """Every refusal before anything is loaded: storage, capacity, channels, a learned
-    trajectory already stored. Then a playback running (the stored trajectory from power-up, or
-    any) is stopped, which vents, so that the new one can be loaded."""
+def check_storable(info, what, *, points=None, channels=None, replace=False, virtual=False):
+    """CommandError (one line, naming `what`) when the board of `info` cannot store a trajectory
+    of `points` listed points (None: a shape) and `channels` digits per point (None: targets):
+    no persistent storage, over Info.stored_capacity, another channel count, or a learned
+    trajectory stored already and not `replace`. Checks Info only: nothing moves."""
     from host.rig import rig_pb2
-    where = args.trajectory
     if not info.persistent_storage:
-        raise CommandError(f"{where}: the board reports no persistent storage"
-                           + (" (start the virtual Due with --store FILE)" if args.virtual else ""))
+        raise CommandError(f"{what}: the board reports no persistent storage"
+                           + (" (start the virtual Due with --store FILE)" if virtual else ""))
     if points is not None and points > info.stored_capacity:
-        raise CommandError(f"{where}: {points} points; the board stores at most "
+        raise CommandError(f"{what}: {points} points; the board stores at most "
                            f"{info.stored_capacity} (Info.stored_capacity)")
     if channels is not None and channels != info.channel_count:
-        raise CommandError(f"{where}: learned for {channels} channels; the board has "
+        raise CommandError(f"{what}: learned for {channels} channels; the board has "
                            f"{info.channel_count}")
     stored = info.boot_trajectory
-    if stored.stored and stored.kind == rig_pb2.TRAJECTORY_KIND_DIGITS and not args.replace:
+    if stored.stored and stored.kind == rig_pb2.TRAJECTORY_KIND_DIGITS and not replace:
         raise CommandError(f"the board stores a learned trajectory ({boot_trajectory_text(info)}); "
                            "give --replace to overwrite it")
-    _stop_playback(client, status)
 
 
-def _stop_playback(client, status):
+def store_learned(client, learned, *, boot=False, replace=False, name=None):
+    """Load a LearnedTrajectory on the board as a digit trajectory and store it with what the
+    learning recorded (after check_storable; the board must not be playing). Returns the Info
+    the board answered (its boot_trajectory: what is now stored)."""
+    client.load_digit_trajectory(learned.targets.tolist(), learned.digits.tolist(),
+                                 dwell_ms=learned.dwell_ms, rest_ms=learned.rest_ms)
+    return client.store_trajectory(
+        boot=boot, replace=replace, name=name or learned.name,
+        learned={"model_id": learned.model_id, "passes": learned.passes,
+                 "kept_pass": learned.kept_pass, "error_mean_mm": learned.error_mean_mm,
+                 "error_max_mm": learned.error_max_mm})
+
+
+def stop_playback(client, status):
     """Stop a playback the board is running (it vents), saying what it was."""
     from host.rig import rig_pb2
     if status.playback not in (rig_pb2.PLAYBACK_PLAYING, rig_pb2.PLAYBACK_PAUSED):
@@ -145,15 +162,12 @@ def _store(args):
     with open_rig(args) as (client, _):
         info, status = client.info(), client.status()
         if learned is not None:
-            _check_store(args, client, info, status, learned.points, learned.channels)
+            check_storable(info, args.trajectory, points=learned.points, channels=learned.channels,
+                           replace=args.replace, virtual=args.virtual)
+            stop_playback(client, status)
             above = np.any(learned.digits > np.asarray(info.max_digit), axis=1)
-            client.load_digit_trajectory(learned.targets.tolist(), learned.digits.tolist(),
-                                         dwell_ms=learned.dwell_ms, rest_ms=learned.rest_ms)
-            info = client.store_trajectory(
-                boot=args.boot, replace=args.replace, name=args.name or learned.name,
-                learned={"model_id": learned.model_id, "passes": learned.passes,
-                         "kept_pass": learned.kept_pass, "error_mean_mm": learned.error_mean_mm,
-                         "error_max_mm": learned.error_max_mm})
+            info = store_learned(client, learned, boot=args.boot, replace=args.replace,
+                                 name=args.name)
             notes = [f"stored {args.trajectory}: {learned.points} learned points"]
             if above.any():
                 notes.append(f"{int(above.sum())} point(s) above the board's limits "
@@ -161,8 +175,9 @@ def _store(args):
         else:
             trajectory, dwell, loops, rest_ms, name = plain
             listed = trajectory.shape == "waypoints"
-            _check_store(args, client, info, status, len(trajectory.targets) if listed else None,
-                         None)
+            check_storable(info, args.trajectory, points=len(trajectory.targets) if listed else None,
+                           replace=args.replace, virtual=args.virtual)
+            stop_playback(client, status)
             if listed:
                 client.load_trajectory("waypoints", waypoints=trajectory.targets, dwell_ms=dwell,
                                        loops=loops, rest_ms=rest_ms)
@@ -193,7 +208,8 @@ def register(sub):
         "its model) or a learned-trajectory file of host learn-trajectory (whole digits the "
         "board plays as they are, with the dwell and rest it was learned with); --boot also "
         "plays it standalone after every reset. A stored learned trajectory is replaced only "
-        "with --replace. Nothing moves: the board must not be playing.")
+        "with --replace. Every refusal comes before anything moves; a playback the board is "
+        "running (the stored one, from power-up) is stopped, vented, before a new one is stored.")
     p.add_argument("action", choices=ACTIONS)
     p.add_argument("trajectory", metavar="TRAJECTORY", nargs="?",
                    help="store: line, circle, lemniscate, a targets CSV or a learned-trajectory file")
@@ -267,7 +283,7 @@ def cmd_play_stored(args):
         run = new_run_folder(out)
         time_scale = client.time_scale
         name = stored.name or "stored"
-        _stop_playback(client, status)  # vents; play_stored then rests before point 0
+        stop_playback(client, status)  # vents; play_stored then rests before point 0
         if stored.rest_ms:
             print(f"the board rests {stored.rest_ms / 1000:g} board s vented before point 0 "
                   f"({stored.rest_ms / 1000 / time_scale:.3g} s real at time scale {time_scale:g})")
