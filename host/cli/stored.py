@@ -271,6 +271,9 @@ def cmd_play_stored(args):
         if not stored.stored:
             raise CommandError("play stored: the board stores no trajectory (host boot-trajectory "
                                "store, or host learn-trajectory, stores one)")
+        if status.fault != rig_pb2.FAULT_NONE:
+            raise CommandError(f"play stored: the board is faulted "
+                               f"({rig_pb2.FaultCause.Name(status.fault)}): host clear-fault first")
         if stored.kind == rig_pb2.TRAJECTORY_KIND_TARGETS and not info.model_id:
             raise CommandError("play stored: the stored trajectory is targets and the board runs "
                                "no model (host upload MODEL)")

@@ -214,3 +214,18 @@ def test_what_the_board_cannot_take_is_one_line_and_nothing_moves(store, tmp_pat
     assert code == 2 and one_error_line(err) == (
         "error: circle: the board reports no persistent storage (start the virtual Due with "
         "--store FILE)")
+
+
+def test_play_stored_on_a_faulted_board_is_refused_before_anything_moves(start_rig, tmp_path, capsys):
+    store = tmp_path / "flash.bin"
+    rig = start_rig(store=store)
+    rig.client.load_trajectory("circle", centre=(0, 0, -185), radius=20, dwell_ms=1000)
+    rig.client.store_trajectory(boot=True)
+    rig.client.close()
+    rig.due.stop()
+    faulted = start_rig(store=store, connect=False, extra_args=["--watchdog-reset"])
+    code, _, err = run(capsys, "play", "stored", "--port", faulted.due.pty_path, "--out", tmp_path / "run")
+    assert code == 2 and one_error_line(err) == (
+        "error: play stored: the board is faulted (FAULT_WATCHDOG): host clear-fault first")
+    assert not (tmp_path / "run").exists()
+    assert all(latch.codes == (0,) * 8 for latch in faulted.tap.latches())  # nothing moved
