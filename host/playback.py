@@ -155,17 +155,24 @@ def load_standalone(client, trajectory: Trajectory, dwell_ms: int):
 
 def play_standalone(client, tracker, trajectory: Trajectory, dwell_ms: int, time_scale: float,
                     points_file: PointsFile | None = None, settle_fraction=SETTLE_FRACTION,
-                    timeout_s: float | None = None, on_point=None) -> list[MeasuredPoint]:
+                    timeout_s: float | None = None, on_point=None, start=None) -> list[MeasuredPoint]:
     """Load the trajectory on the board, play it standalone, measure every point. timeout_s:
-    how long to wait for a point's telemetry (default: 3 dwells, at least 30 s)."""
-    status = load_standalone(client, trajectory, dwell_ms)
-    channels = len(status.digits)
+    how long to wait for a point's telemetry (default: 3 dwells, at least 30 s).
+
+    start: instead of loading and playing, a call that starts a playback of what the board
+    holds and returns its Status (client.play_stored: the stored trajectory, whose points come
+    from the telemetry); timeout_s must then cover its rest too."""
+    if start is None:
+        load_standalone(client, trajectory, dwell_ms)
+        start = client.play
     dwell_real = dwell_ms / 1000.0 / time_scale
     if timeout_s is None:
         timeout_s = max(MIN_TELEMETRY_WAIT_S, 3 * dwell_real)
     client.drain_telemetry()
     clock = BoardClock(time_scale)
-    clock.observe(client.play().uptime_ms)
+    status = start()
+    channels = len(status.digits)
+    clock.observe(status.uptime_ms)
     measured = []
     while True:
         telemetry = client.next_telemetry(timeout_s)
@@ -183,8 +190,8 @@ def play_standalone(client, tracker, trajectory: Trajectory, dwell_ms: int, time
             continue
         reached = telemetry.point_reached
         # the point's dwell began when the board stamped it, however late its telemetry is read
-        start, end = _measure_window(clock.host_time(telemetry.uptime_ms), dwell_real, settle_fraction)
-        time.sleep(max(0.0, start - time.monotonic()))
+        begin, end = _measure_window(clock.host_time(telemetry.uptime_ms), dwell_real, settle_fraction)
+        time.sleep(max(0.0, begin - time.monotonic()))
         late = time.monotonic() >= end  # woken after the window: no reading can be trusted
         position, count = steady_reading(tracker, end)
         target = np.array([reached.target.x, reached.target.y, reached.target.z])
@@ -240,11 +247,13 @@ class PlaybackProgress:
     """A progress bar of one trajectory in one mode (tqdm on stderr): points done and the
     running mean tip error of the points measured so far. Pass it as on_point; close() it."""
 
-    def __init__(self, trajectory: Trajectory, mode: str, disable: bool = False):
+    def __init__(self, trajectory: Trajectory, mode: str, disable: bool = False,
+                 total: int | None = None):
         from tqdm import tqdm
         self._errors = []
         self._flagged = 0
-        self._bar = tqdm(total=len(trajectory.targets), unit="point", desc=f"{trajectory.name} {mode}",
+        total = len(trajectory.targets) if total is None else total
+        self._bar = tqdm(total=total, unit="point", desc=f"{trajectory.name} {mode}",
                          disable=disable, dynamic_ncols=True, mininterval=0.5)
 
     def __call__(self, point: MeasuredPoint) -> None:

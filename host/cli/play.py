@@ -15,11 +15,11 @@ from host.cli.common import (TRAJECTORY_SHAPES, CommandError, add_trajectory_sha
 DEFAULT_DWELL_MS = 5000
 
 
-def trajectory_from_args(args):
+def trajectory_from_args(args, command="host play"):
     """The Trajectory to play: a shape from the trajectory flags, or the x,y,z rows of a CSV."""
     from host.playback import Trajectory
     if args.trajectory in TRAJECTORY_SHAPES:
-        targets, parameters = trajectory_shape_from_args("host play", args.trajectory, args)
+        targets, parameters = trajectory_shape_from_args(command, args.trajectory, args)
         return Trajectory(args.trajectory, targets, args.trajectory, parameters)
     from host.data import load_dataset
     path = Path(args.trajectory)
@@ -79,14 +79,15 @@ def modes_of(args):
     return ("standalone", "streamed") if args.mode == "both" else (args.mode,)
 
 
-def _open_tracker(args, rig):
+def open_play_tracker(args, rig, command="host play"):
     """The tracker, read once: one that cannot measure stops the command before anything moves
-    (one line naming --tracker). None without one."""
+    (one line naming --tracker)."""
     from host.tracking.base import TrackerError
     from host.tracking.select import open_tracker
     spec = args.tracker or ("sim" if rig is not None else None)
     if spec is None:
-        return None
+        raise CommandError(f"{command} needs a live tracker: --tracker sim (with --virtual), "
+                           "rig:SOCKET or aurora[:...]")
     try:
         tracker = open_tracker(spec, rig.tracker if rig is not None else None)
         tracker.read()
@@ -124,6 +125,11 @@ def cmd_play(args):
     from host.runs import check_run_folder, new_run_folder, versions
     from host.tracking.base import TrackerError
 
+    if args.trajectory == "stored":
+        from host.cli.stored import cmd_play_stored
+        return cmd_play_stored(args)
+    if args.dwell_ms is None:
+        args.dwell_ms = DEFAULT_DWELL_MS
     trajectory = trajectory_from_args(args)
     if args.detach:
         if args.mode != "standalone" or args.dry_run or args.virtual:
@@ -157,10 +163,7 @@ def cmd_play(args):
             return
         run = points_file = tracker = None
         try:
-            tracker = None if args.detach else _open_tracker(args, rig)
-            if tracker is None and not args.detach:
-                raise CommandError("host play needs a live tracker: --tracker sim (with "
-                                   "--virtual), rig:SOCKET or aurora[:...]")
+            tracker = None if args.detach else open_play_tracker(args, rig)
             with valve_session(client, "host play", time_scale=client.time_scale) as valves:
                 if args.detach:
                     _detach(args, client, trajectory, image, info)
@@ -240,7 +243,10 @@ def register(sub):
                        "streamed: the host solves every target with the full model and sends the "
                        "digits. After each point's dwell the tracker's steady tip is recorded. "
                        "Writes RUN/points.csv (point by point), report.md (thesis Table 4.4 layout), "
-                       "a PNG per trajectory (Figures 4.31-4.33 style) and run.json. Ending: "
+                       "a PNG per trajectory (Figures 4.31-4.33 style) and run.json. `host play "
+                       "stored` plays the trajectory the board stores (host boot-trajectory store) "
+                       "from point 0, standalone, after its vented rest: a playback running from "
+                       "power-up is stopped first. Ending: "
                        "Ctrl-C (exit 130), SIGTERM (143), host estop or host vent from another "
                        "terminal (2) stop the playback, standalone too, and vent; SIGHUP (the "
                        "terminal went away, 129) vents a streamed playback but leaves a standalone "
@@ -248,12 +254,13 @@ def register(sub):
                        "standalone playback and returns, leaving it playing. Refused before anything "
                        "moves (exit 2): no run folder at all; stopped later: the folder keeps the "
                        "points measured.")
-    p.add_argument("trajectory", metavar="TRAJECTORY", help="line, circle, lemniscate, or a CSV of x,y,z targets")
+    p.add_argument("trajectory", metavar="TRAJECTORY", help="line, circle, lemniscate, a CSV of "
+                   "x,y,z targets, or stored (what the board stores: its own dwell and rest)")
     add_trajectory_shape_arguments(p)
     p.add_argument("--model", metavar="MODEL", help="a model file: uploaded first for standalone "
                    "(unless the board runs it), solved with for streamed")
     p.add_argument("--mode", choices=("standalone", "streamed", "both"), default="standalone")
-    p.add_argument("--dwell-ms", type=positive_int, default=DEFAULT_DWELL_MS, metavar="MS",
+    p.add_argument("--dwell-ms", type=positive_int, default=None, metavar="MS",
                    help=f"hold of each point, board milliseconds (default {DEFAULT_DWELL_MS})")
     p.add_argument("--tracker", type=tracker_spec, metavar="SPEC", help=TRACKER_HELP + " (default "
                    "sim with --virtual)")

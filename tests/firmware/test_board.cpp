@@ -728,7 +728,7 @@ TEST_F(UploadTest, APowerCutDuringAPersistedUploadLeavesTheOldModel) {
 
   // Torn while writing the new boot record: the older record still names the old model.
   ASSERT_EQ(upload(new_model, true).error, rig_ErrorCode_OK);
-  const size_t record_pages[2] = {rig::kTrajectorySlotPages, rig::kTrajectorySlotPages + 1};
+  const size_t record_pages[2] = {rig::kBootRecordFirstPage, rig::kBootRecordFirstPage + 1};
   // The newest record is the one just written; tear it (half its page garbage).
   rig::Store store(p.flash);
   const uint32_t newest = store.boot_record().sequence;

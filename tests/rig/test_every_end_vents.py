@@ -1,6 +1,6 @@
 """Every way a valve-moving command ends (issue: signals vent): SIGINT, SIGTERM and SIGHUP sent
-to `host set-digits --hold`, `host play --mode streamed`, `host play --mode standalone` and
-`host acquire` while the valves are pressurised, each command a process of its own against a
+to `host set-digits --hold`, `host play --mode streamed`, `host play --mode standalone`,
+`host play stored` and `host acquire` while the valves are pressurised, each command a process of its own against a
 standing simulated rig. Afterwards the DAC tap shows what the valves hold: vented (by the
 host, which says so in one line, with no traceback) after SIGINT and SIGTERM everywhere and
 after SIGHUP in hosted work; a standalone playback still playing after SIGHUP, to its end.
@@ -28,7 +28,8 @@ CAUSE = {signal.SIGINT: "interrupted (Ctrl-C)", signal.SIGTERM: "terminated (SIG
 
 @pytest.fixture(scope="module")
 def rig(virtual_due_binary, tmp_path_factory):
-    standing = start_standing_rig(virtual_due_binary, tmp_path_factory.mktemp("ends"), TIME_SCALE)
+    folder = tmp_path_factory.mktemp("ends")
+    standing = start_standing_rig(virtual_due_binary, folder, TIME_SCALE, store=folder / "rig.flash")
     yield standing
     standing.close()
 
@@ -58,13 +59,20 @@ def command_line(kind, rig, model, folder):
         save_plan(grid_plan([82, 82, 82], 4, dwell_s=2.0), plan)  # 64 steps of 0.1 s real
         return ["acquire", plan, "--out", folder / "run.sqlite", *board, "--tracker", rig.tracker,
                 "--no-progress"]
+    if kind == "play stored":
+        # the board's stored trajectory (no rest), which the board plays standalone
+        assert main(["boot-trajectory", "store", *CIRCLE, "--dwell-ms", "2000", "--replace",
+                     *map(str, board)]) == 0
+        return ["play", "stored", *board, "--tracker", rig.tracker, "--no-progress",
+                "--out", folder / "run"]
     mode = kind.split()[-1]
     return ["play", *CIRCLE, "--mode", mode, "--dwell-ms", 2000, "--model", model, *board,
             "--tracker", rig.tracker, "--no-progress", "--out", folder / "run"]
 
 
 HOSTED = ("set-digits --hold", "play streamed", "acquire")
-COMMANDS = HOSTED + ("play standalone",)
+STANDALONE = ("play standalone", "play stored")
+COMMANDS = HOSTED + STANDALONE
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP],
@@ -86,9 +94,10 @@ def test_a_signal_ends_the_command_in_one_line_and_the_valves_as_the_rule_says(
     assert process.returncode == EXIT[signum], (out, err)
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
     line = err.strip()
-    assert line.startswith(f"host {kind.split()[0]}: stopped: {CAUSE[signum]}"), line
+    command = "host play stored" if kind == "play stored" else f"host {kind.split()[0]}"
+    assert line.startswith(f"{command}: stopped: {CAUSE[signum]}"), line
     status = board.status()
-    if signum == signal.SIGHUP and kind == "play standalone":
+    if signum == signal.SIGHUP and kind in STANDALONE:
         # the host went away: the board plays on, to the end, and only then vents
         assert "the board plays the standalone trajectory on to its end" in line
         assert status.playback == rig_pb2.PLAYBACK_PLAYING and status.standalone
