@@ -54,12 +54,13 @@ def main() -> int:
     tips = robot.tip(digits) + rng.normal(0, 0.7, size=digits.shape)
     fitted = {k: LocalPolynomialKinematics(n_clusters=k, order=3, random_state=0, n_candidates=2,
                                            quantize=True, refine_iterations=2).fit(digits, tips)
-              for k in (14, 64)}
+              for k in (4, 14, 64)}
     images = [  # (region name, image or None for the compiled-in one)
         ("order-1 path, 14 clusters: tree + affine + clamp + round",
          build_image(fitted[14], bytes(16), BoardLimits(refine_order=0))),
         ("order-1 path, 64 clusters", build_image(fitted[64], bytes(16), BoardLimits(refine_order=0))),
         ("compiled-in: candidates + refinement + digits", None),
+        ("4 clusters order 3: 2 candidates, 2 iterations, quantize", build_image(fitted[4], bytes(16))),
         ("14 clusters order 3: 2 candidates, 2 iterations, quantize", build_image(fitted[14], bytes(16))),
         ("64 clusters order 3: 2 candidates, 2 iterations, quantize", build_image(fitted[64], bytes(16))),
     ]

@@ -2,7 +2,7 @@
 
 Layout (little-endian, sections 4-byte aligned; `rig/model_image.hpp` is the other half):
 
-    header (64 B)  magic "RGM1" | crc32 of bytes 8.. | length | version 2 | header size 64
+    header (64 B)  magic "RGM1" | crc32 of bytes 8.. | length | version 3 | header size 64
                    | model id (16 B) | channels | refine order | clusters | internal nodes
                    | candidates per leaf | refine iterations | flags (1 quantize, 2 select min)
                    | 0 | term count | zeros
@@ -14,7 +14,9 @@ Layout (little-endian, sections 4-byte aligned; `rig/model_image.hpp` is the oth
     scaling        4 x N f32       x = u g + o and u = x ug + uo     (refine order >= 1 only)
     centroids      K x N i16       the k-means centroids in scaled inputs x, times 4096, zero-padded
                                    to 4 bytes (idem)
-    weights        K x T x 3 f32   the refinement polynomial, coefficients folded in (idem)
+    weights        K x T x 3 f32   the refinement polynomial, coefficients folded in (idem): the
+                                   model's forward polynomial (order <= 3); above order 3 the
+                                   inverse polynomial if its order is <= 3
 
 The tree's thresholds become the order-preserving int32 keys of the largest float32 not above
 scikit-learn's float64 threshold: for every float32 x, x <= t64 exactly when key(x) <= key(t32),
@@ -31,7 +33,7 @@ import numpy as np
 from host.learn.basis import coefficients, n_terms
 
 MAGIC = 0x314D4752  # "RGM1"
-FORMAT_VERSION = 2  # 2: centroids
+FORMAT_VERSION = 3  # 2: centroids; 3: the weights are the forward polynomial
 HEADER_SIZE = 64
 FLAG_QUANTIZE = 0x01
 FLAG_SELECT_MIN = 0x02
@@ -218,7 +220,15 @@ def build_image(estimator, model_id, limits: BoardLimits = BoardLimits()) -> Mod
         raise ExportError(f"refine_iterations {iterations}: the board runs at most "
                           f"{limits.iterations}")
     ik_order = int(estimator.ik_order_)
-    refine_order = ik_order if ik_order <= limits.refine_order else 0
+    # The board refines and judges on the forward polynomial, as the host's refinement and its
+    # forward model do; only a forward order above the board's falls back to the inverse one.
+    order = int(estimator.order)
+    if order <= limits.refine_order:
+        refine_order, polynomial = order, "forward"
+    elif ik_order <= limits.refine_order:
+        refine_order, polynomial = ik_order, "inverse"
+    else:
+        refine_order, polynomial = 0, None
 
     lower = np.array([c.input_min for c in clusters], dtype=np.float64)
     upper = np.array([c.input_max for c in clusters], dtype=np.float64)
@@ -240,7 +250,8 @@ def build_image(estimator, model_id, limits: BoardLimits = BoardLimits()) -> Mod
         scaling = np.array([scale.gain, scale.offset, 0.5 * span, centre], dtype=np.float32)
         centroids = np.round(np.clip(estimator.centroids_, -8, 8) * CENTROID_SCALE).astype("<i2")
         folded = coefficients(n_inputs, refine_order)[:, None]
-        weights = np.array([c.inverse_weights * folded for c in clusters], dtype=np.float32)
+        weights = np.array([(c.forward_weights if polynomial == "forward" else c.inverse_weights)
+                            * folded for c in clusters], dtype=np.float32)
         terms = n_terms(n_inputs, refine_order)
     for name, array in (("gain", gain), ("offset", offset), ("scaling", scaling),
                         ("centroids", centroids), ("weights", weights)):
@@ -267,21 +278,24 @@ def build_image(estimator, model_id, limits: BoardLimits = BoardLimits()) -> Mod
     crc = zlib.crc32(unsigned[8:])
     data = unsigned[:4] + struct.pack("<I", crc) + unsigned[8:]
     image = read_image(data)
-    image.notes = _notes(estimator, image, ik_order, limits)
+    image.notes = _notes(estimator, image, limits)
     return image
 
 
-def _notes(estimator, image: ModelImage, ik_order: int, limits: BoardLimits) -> list[str]:
+def _notes(estimator, image: ModelImage, limits: BoardLimits) -> list[str]:
     """What the board will evaluate, and what of the host model it leaves out."""
     n = image.channels
+    order, ik_order = int(estimator.order), int(estimator.ik_order_)
     select = (f"every one of the {image.clusters} clusters" if image.select_min else
               f"up to {image.candidates} candidate cluster(s) from the tree's leaf "
               f"({image.tree_node_count} nodes)")
     notes = [f"board evaluates: {select}, each started at its order-1 inverse (eq. 2.37)"]
     if image.refine_order:
+        which = ("forward polynomial (the host's fk, eq. 2.30)" if image.refine_order == order else
+                 "inverse polynomial (ik_order, eq. 2.36)")
         notes.append(f"  refined ({image.refine_iterations} Levenberg-Marquardt iterations) on its "
-                     f"order-{image.refine_order} polynomial (ik_order, eq. 2.36), judged by the "
-                     "polynomial of the cluster it lands in")
+                     f"order-{image.refine_order} {which}, judged by the polynomial of the cluster "
+                     "it lands in")
         if image.quantize and n <= limits.quantize_channels:
             notes.append(f"  digits: the best of the {2 ** n} floor/ceil neighbours")
         else:
@@ -291,11 +305,11 @@ def _notes(estimator, image: ModelImage, ik_order: int, limits: BoardLimits) -> 
     else:
         notes.append("  digits: the tree's class only, rounded (no refinement polynomial)")
     left_out = []
-    if ik_order > limits.refine_order:
-        left_out.append(f"refinement: ik_order {ik_order} is above the board's "
-                        f"{limits.refine_order}; the board keeps the order-1 inverse")
-    if estimator.order != image.refine_order:
-        left_out.append(f"the order-{estimator.order} forward polynomial (the host's fk)")
+    if order > limits.refine_order:
+        left_out.append(f"the order-{order} forward polynomial (the host's fk): the board refines "
+                        f"on polynomials up to order {limits.refine_order}"
+                        + ("" if image.refine_order else
+                           f", and ik_order {ik_order} is above it too: the order-1 inverse only"))
     if estimator.get_params().get("select") == "min" and not image.select_min:
         left_out.append("minimum-error selection (needs a refinement polynomial)")
     notes += [f"left out: {item}" for item in left_out]

@@ -35,13 +35,17 @@ def load_model_and_id(path):
 
 
 def board_image(path):
-    """The board's model image of a model file (CommandError naming the file and the limit)."""
+    """The board's model image of a model file (CommandError naming the file and the limit);
+    its notes end with the model-predicted tip error of the host's and the board's inverse."""
     from host.board_model import ExportError, build_image
+    from host.board_model.accuracy import predicted_accuracy
     estimator, model_id, _ = load_model_and_id(path)
     try:
-        return build_image(estimator, model_id)
+        image = build_image(estimator, model_id)
     except ExportError as error:
         raise CommandError(f"{path}: the board cannot run this model: {error}") from None
+    image.notes += predicted_accuracy(estimator, image).lines()
+    return image
 
 
 def export_c_source(model_path, out_dir):
@@ -268,7 +272,9 @@ def register(sub):
                        description="Write the model's board image as C++ (compiled_in_model.cpp) "
                        "for the firmware build, after checking the board can run it (channels, one "
                        "tracked point, clusters, tree size, flash budget). Prints what the board "
-                       "will evaluate and what of the host model it leaves out.")
+                       "will evaluate, what of the host model it leaves out, and the model-predicted "
+                       "tip error (mean, max) of the host's and the board's inverse on 1,000 "
+                       "seeded targets the model reaches.")
     p.add_argument("model", metavar="MODEL", help="a model file (host train)")
     p.add_argument("--target", choices=TARGETS, default="due",
                    help="due: the PlatformIO due / dueUSB builds; native: the native build and its "

@@ -83,7 +83,7 @@ def test_models_beyond_the_board_are_refused_naming_the_limit(models):
     with pytest.raises(ExportError, match="9 actuator inputs; the board drives at most 8 DAC channels"):
         build_image(nine, bytes(16))
     image = build_image(models["order 4 (order-1 inverse on board)"], bytes(16))
-    assert image.refine_order == 0 and any("ik_order 4 is above the board's 3" in n for n in image.notes)
+    assert image.refine_order == 0 and any("ik_order 4 is above it too" in n for n in image.notes)
 
 
 @pytest.mark.parametrize("name", ["14 clusters, 4 candidates, quantize", "1 cluster, rounding",

@@ -10,14 +10,15 @@
 //   offset   clusters x 3 f32              omega, mm
 //   lower    clusters x channels f32       the cluster's trained input range, digits
 //   upper    clusters x channels f32
-//   and when refine_order >= 1 (the polynomial the board refines on, eq. 2.36):
+//   and when refine_order >= 1 (the polynomial the board refines and judges on: the model's
+//   forward polynomial, eq. 2.30, or for a forward order above 3 its inverse one, eq. 2.36):
 //   scaling  4 x channels f32              x = u * gain + offset; u = x * ugain + uoffset
 //   centroids clusters x channels i16      the k-means centroids in scaled inputs x, times
 //            zero-padded to 4              kCentroidScale: an input belongs to the cluster of
 //                                          the nearest one
 //   weights  clusters x terms x 3 f32      per term (host basis order), the 1/prod(d!) folded in
 // The header (offsets in bytes):
-//   0 magic "RGM1" | 4 crc32 of bytes 8..length | 8 length | 12 u16 format version (2)
+//   0 magic "RGM1" | 4 crc32 of bytes 8..length | 8 length | 12 u16 format version (3)
 //   | 14 u16 header size (64) | 16 model id (16 bytes) | 32 u8 channels | 33 u8 refine order
 //   | 34 u16 clusters | 36 u16 internal nodes | 38 u8 candidates | 39 u8 refine iterations
 //   | 40 u8 flags (bit 0 quantize, bit 1 every cluster is a candidate) | 41 u8 0
@@ -32,7 +33,7 @@
 namespace rig {
 
 constexpr uint32_t kModelImageMagic = 0x314D4752u;  // "RGM1"
-constexpr uint16_t kModelImageVersion = 2;  // 2: centroids
+constexpr uint16_t kModelImageVersion = 3;  // 2: centroids; 3: weights = forward polynomial
 constexpr size_t kModelImageHeaderSize = 64;
 constexpr size_t kModelIdSize = 16;
 constexpr uint8_t kFlagQuantize = 0x01;
