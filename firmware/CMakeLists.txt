@@ -26,6 +26,10 @@ rig_nanopb_generate(RIG_PROTO_SOURCES RIG_PROTO_INCLUDE_DIR
                     ${RIG_REPO_DIR}/proto/rig.proto ${RIG_REPO_DIR}/proto/rig.options)
 
 set(RIG_WARNINGS -Wall -Wextra -Werror)
+# The model evaluation alone (model_eval under UBSan, model_eval_m3 under QEMU).
+set(RIG_MODEL_CORE_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/lib/rig_core/src/model.cpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/lib/rig_core/src/model_image.cpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/lib/rig_core/src/crc32.cpp)
 
 # ---------------------------------------------------------------- nanopb runtime
 if(CMAKE_CROSSCOMPILING)
@@ -64,12 +68,26 @@ if(CMAKE_CROSSCOMPILING)
   add_executable(rig_size_image cmake/size_image/main.cpp)
   target_link_libraries(rig_size_image PRIVATE rig_core m)
   target_compile_options(rig_size_image PRIVATE ${RIG_WARNINGS})
+  target_link_options(rig_size_image PRIVATE -specs=nano.specs -specs=nosys.specs -nostartfiles
+                      -T${CMAKE_CURRENT_SOURCE_DIR}/cmake/size_image/sam3x8e.ld
+                      -L${CMAKE_CURRENT_SOURCE_DIR}/lib/due_hal)
   set_target_properties(rig_size_image PROPERTIES SUFFIX ".elf")
   add_custom_command(TARGET rig_size_image POST_BUILD
     COMMAND ${CMAKE_SIZE} -A $<TARGET_FILE:rig_size_image>
     COMMAND ${CMAKE_COMMAND} -DELF=$<TARGET_FILE:rig_size_image> -DSIZE=${CMAKE_SIZE}
             -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/PrintFlashRam.cmake
     VERBATIM)
+  # ------------------------------------------------------------ model_eval on the Cortex-M3
+  # The same model evaluation as the native tools/model_eval, run under QEMU (mps2-an385, a
+  # Cortex-M3) with its files over semihosting: tests/rig/test_cortex_m3.py compares its
+  # answers with the native build's bit for bit.
+  add_executable(model_eval_m3 ${RIG_REPO_DIR}/tests/firmware/model_eval.cpp
+                 cmake/qemu_m3/vectors.c ${RIG_MODEL_CORE_SOURCES})
+  target_include_directories(model_eval_m3 PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/lib/rig_core/include)
+  target_compile_options(model_eval_m3 PRIVATE ${RIG_WARNINGS} -ffp-contract=off)
+  target_link_options(model_eval_m3 PRIVATE -specs=rdimon.specs
+                      -T${CMAKE_CURRENT_SOURCE_DIR}/cmake/qemu_m3/qemu_m3.ld)
+  set_target_properties(model_eval_m3 PROPERTIES SUFFIX ".elf")
   return()
 endif()
 
@@ -97,9 +115,6 @@ include(${RIG_REPO_DIR}/tests/firmware/model_tests.cmake OPTIONAL)
 add_executable(model_eval ${RIG_REPO_DIR}/tests/firmware/model_eval.cpp)
 target_link_libraries(model_eval PRIVATE rig_core)
 target_compile_options(model_eval PRIVATE ${RIG_WARNINGS})
-set(RIG_MODEL_CORE_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/lib/rig_core/src/model.cpp
-    ${CMAKE_CURRENT_SOURCE_DIR}/lib/rig_core/src/model_image.cpp
-    ${CMAKE_CURRENT_SOURCE_DIR}/lib/rig_core/src/crc32.cpp)
 add_executable(model_eval_ubsan ${RIG_REPO_DIR}/tests/firmware/model_eval.cpp ${RIG_MODEL_CORE_SOURCES})
 target_include_directories(model_eval_ubsan PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/lib/rig_core/include)
 set(_rig_ubsan -fsanitize=undefined,float-cast-overflow -fno-sanitize-recover=all -fno-omit-frame-pointer)
