@@ -3,7 +3,7 @@
 VENV   := $(CURDIR)/.venv/bin
 BUILD  := build/firmware
 
-.PHONY: setup demo test firmware firmware-size
+.PHONY: setup demo test firmware firmware-size fuzz-short
 
 setup:
 	scripts/setup
@@ -17,9 +17,14 @@ firmware: setup
 firmware-size: firmware
 	cmake --build $(BUILD) --target firmware-size
 
+# The frame and dispatch fuzzer (clang, libFuzzer + ASan/UBSan), built and run for a fixed
+# number of inputs so it cannot go stale; benchmarks/bench_fuzz.sh is the long run.
+fuzz-short: setup
+	scripts/fuzz-frames --runs 10000
+
 demo: firmware
 	$(VENV)/host demo
 
-test: firmware firmware-size
+test: firmware firmware-size fuzz-short
 	ctest --test-dir $(BUILD) --output-on-failure
 	$(VENV)/python -m pytest -q

@@ -11,7 +11,8 @@
 //   the DAC outputs as they were, except that a latched fault (too many bad frames) may vent
 //   them to 0. The clock stands still, so no link timeout or playback step changes them.
 //
-// Build and run: benchmarks/bench_fuzz.sh.
+// Build and run: scripts/fuzz-frames (make test runs a fixed number of inputs; the long run is
+// benchmarks/bench_fuzz.sh).
 #include <cstdio>
 #include <cstdlib>
 #include <memory>

@@ -4,7 +4,7 @@
 # adds the libFuzzer target over the frame assembler and dispatcher:
 #
 #   CC=clang CXX=clang++ cmake -S firmware -B build/fuzz -G Ninja -DRIG_FUZZ=ON
-#   cmake --build build/fuzz --target fuzz_frames      # benchmarks/bench_fuzz.sh does this
+#   cmake --build build/fuzz --target fuzz_frames      # scripts/fuzz-frames does this
 include_guard(GLOBAL)
 
 option(RIG_FUZZ "Build the libFuzzer target fuzz_frames (needs clang)" OFF)
