@@ -106,7 +106,18 @@ STRICT_CASES = {
                             lambda r: r.HasField("set_target") and r.set_target.x == 0),
     "an unknown group": (varint_field(1, 27) + tag(45, 3) + tag(45, 4) + GET_STATUS,
                          lambda r: r.seq == 27 and r.HasField("get_status")),
+    # every enum is one unsigned byte on both boards (rig.options enum_intsize): nanopb refuses
+    # a number that does not fit, the same on the Due and the virtual Due
+    "a shape of 256": (varint_field(1, 29) + bytes_field(16, varint_field(1, 256)),
+                       lambda r: r.load_trajectory.shape == 256),
 }
+
+
+@pytest.mark.parametrize("shape", [4, 255])
+def test_an_unnamed_shape_that_fits_the_enum_is_invalid(raw, shape):
+    raw.send(encode_frame(varint_field(1, 30) + bytes_field(16, varint_field(1, shape))))
+    answer = raw.receive(1)[0].response
+    assert answer.seq == 30 and answer.error == rig_pb2.ERR_INVALID
 
 
 @pytest.mark.parametrize("what", sorted(STRICT_CASES))

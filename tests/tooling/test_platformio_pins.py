@@ -2,13 +2,14 @@
 
 The nanopb decision: the Due builds with nanopb DUE_NANOPB (the PlatformIO library, registry
 version DUE_NANOPB_REGISTRY), because 0.4.7's and 0.4.8's PlatformIO scripts import "protobuf"
-(not "google.protobuf"), fail, and pip-install protobuf on every build; 0.4.9 fixed that. The
-host, the native firmware build and CI stay on NATIVE_NANOPB: Debian 12 ships only that runtime
-(libnanopb-dev), and the generator is pinned to it (pyproject's `codegen` extra,
-firmware/cmake/NanopbGenerator.cmake). Two nanopb versions are only acceptable while the Due's
-generator makes the same field tables from rig.proto and encodes the shared vectors
-(tests/rig/vectors/frames.hex) byte for byte like the native one; these tests check that, and
-that every pin says what this module says.
+(not "google.protobuf"), fail, and pip-install protobuf on every build; 0.4.9 fixed that. Every
+build generates its code with that same generator (pyproject's `codegen` extra,
+firmware/cmake/NanopbGenerator.cmake), so rig.options' enum_intsize (which 0.4.7's generator
+lacks) makes every enum one byte on the Due and natively alike. The native build's C runtime
+stays NATIVE_NANOPB_RUNTIME: Debian 12 ships only that one (libnanopb-dev; its sources for the
+Cortex-M3 size build, scripts/nanopb-runtime); the generated code's header version is the same.
+These tests check that every pin says what this module says, and that the generated code, with
+Debian's runtime, encodes the shared vectors (tests/rig/vectors/frames.hex) as they were sent.
 
 PlatformIO cannot run here (no registry for it), so nothing here needs it.
 """
@@ -30,7 +31,7 @@ FRAMES = REPO / "tests" / "rig" / "vectors" / "frames.hex"
 # Generator wheels fetched once per checkout (build/ is not committed).
 WHEEL_CACHE = REPO / "build" / "nanopb-wheels"
 
-NATIVE_NANOPB = "0.4.7"
+NATIVE_NANOPB_RUNTIME = "0.4.7"
 DUE_NANOPB = "0.4.9.1"
 DUE_NANOPB_REGISTRY = "0.4.91"  # the registry drops the third dot of four-part versions
 FIRST_FIXED_PLATFORMIO_SCRIPT = (0, 4, 9)
@@ -75,14 +76,19 @@ def test_nanopb_pins_agree_with_the_decision():
     assert version_tuple(DUE_NANOPB)[:3] >= FIRST_FIXED_PLATFORMIO_SCRIPT
 
     pyproject = (REPO / "pyproject.toml").read_text()
-    assert re.search(r"^codegen = \[(.*)\]$", pyproject, re.M).group(1) == f'"nanopb=={NATIVE_NANOPB}"'
+    assert re.search(r"^codegen = \[(.*)\]$", pyproject, re.M).group(1) == f'"nanopb=={DUE_NANOPB}"'
+    constraints = (REPO / "constraints.txt").read_text()
+    assert re.search(r"^nanopb==(\S+)$", constraints, re.M).group(1) == DUE_NANOPB
 
     cmake = (REPO / "firmware" / "cmake" / "NanopbGenerator.cmake").read_text()
-    assert re.search(r"^set\(RIG_NANOPB_VERSION (\S+)\)", cmake, re.M).group(1) == NATIVE_NANOPB
+    assert re.search(r"^set\(RIG_NANOPB_VERSION (\S+)\)", cmake, re.M).group(1) == DUE_NANOPB
     lists = (REPO / "firmware" / "CMakeLists.txt").read_text()
-    assert re.search(r"find_package\(nanopb (\S+) ", lists).group(1) == NATIVE_NANOPB
+    assert re.search(r"find_package\(nanopb (\S+) ", lists).group(1) == NATIVE_NANOPB_RUNTIME
     runtime = (REPO / "scripts" / "nanopb-runtime").read_text()
-    assert re.search(r"^version=(\S+)$", runtime, re.M).group(1) == NATIVE_NANOPB
+    assert re.search(r"^version=(\S+)$", runtime, re.M).group(1) == NATIVE_NANOPB_RUNTIME
+    # the generated code is C++ on every side (enums with an underlying type)
+    assert "--source-extension=.cpp" in lines(ini()["env"]["custom_nanopb_options"])
+    assert re.search(r"-S \.cpp", cmake)
 
 
 def test_every_library_and_package_is_pinned_exactly():
@@ -126,7 +132,7 @@ def test_the_flash_store_check_is_linked_by_both_builds():
     assert re.search(r"^INCLUDE flash_store\.ld$", size_script, re.M)
 
 
-# ---------------------------------------------------------------- the two generators agree
+# ---------------------------------------------------------------- the generator and its code
 
 
 def generator_wheel(version):
@@ -146,43 +152,22 @@ def generator_wheel(version):
     return target
 
 
-def generate(version, package_dir, out_dir):
-    """rig.pb.c/.h from the nanopb generator installed with the project (package_dir None) or
-    from an unpacked wheel, after checking it is `version`."""
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory):
+    """rig.pb.cpp/.h from the project's generator, as the native build makes them."""
+    out_dir = tmp_path_factory.mktemp("nanopb")
     env = {"PATH": "/usr/bin:/bin", "HOME": str(out_dir.parent)}
-    if package_dir is not None:
-        env["PYTHONPATH"] = str(package_dir)
     generator = [sys.executable, "-m", "nanopb.generator.nanopb_generator"]
     reported = subprocess.run(generator + ["--version"], capture_output=True, text=True, env=env,
                               timeout=60)
-    if package_dir is None and reported.returncode != 0:
+    if reported.returncode != 0:
         pytest.skip("the project's nanopb generator is not installed (pip install -e '.[codegen]')")
-    assert reported.stdout.strip() == f"nanopb-{version}", reported.stdout + reported.stderr
-    out_dir.mkdir(parents=True)
-    subprocess.run(generator + ["-q", "-I", str(PROTO_DIR), "-D", str(out_dir),
-                                "-f", str(PROTO_DIR / "rig.options"), str(PROTO_DIR / "rig.proto")],
+    assert reported.stdout.strip() == f"nanopb-{DUE_NANOPB}", reported.stdout + reported.stderr
+    subprocess.run(generator + ["-q", "-S", ".cpp", "--error-on-unmatched", "-I", str(PROTO_DIR),
+                                "-D", str(out_dir), "-f", str(PROTO_DIR / "rig.options"),
+                                str(PROTO_DIR / "rig.proto")],
                    check=True, capture_output=True, text=True, timeout=120, env=env)
     return out_dir
-
-
-@pytest.fixture(scope="module")
-def generated(tmp_path_factory):
-    root = tmp_path_factory.mktemp("nanopb")
-    native = generate(NATIVE_NANOPB, None, root / NATIVE_NANOPB)
-    due = generate(DUE_NANOPB, generator_wheel(DUE_NANOPB), root / DUE_NANOPB)
-    return native, due
-
-
-def field_tables(path):
-    """Generated code without what only names the generator: its version banner, the
-    largest-message define 0.4.8 added, blank lines."""
-    kept = []
-    for line in path.read_text().splitlines():
-        if line.startswith("/* Generated by nanopb-") or re.match(r"#define \w+_MAX_SIZE\s", line):
-            continue
-        if line.strip():
-            kept.append(line)
-    return kept
 
 
 def test_the_due_generators_platformio_script_is_fixed():
@@ -192,11 +177,12 @@ def test_the_due_generators_platformio_script_is_fixed():
     assert not re.search(r"^\s+import protobuf$", text, re.M)
 
 
-def test_both_generators_make_the_same_field_tables(generated):
-    native, due = generated
-    for name in ("rig.pb.h", "rig.pb.c"):
-        assert (f"/* Generated by nanopb-{DUE_NANOPB} */" in (due / name).read_text())
-        assert field_tables(due / name) == field_tables(native / name), name
+def test_every_generated_enum_is_one_byte(generated):
+    header = (generated / "rig.pb.h").read_text()
+    enums = re.findall(r"^typedef enum (\w+)(.*)\{", header, re.M)
+    proto_enums = re.findall(r"^enum (\w+)", (PROTO_DIR / "rig.proto").read_text(), re.M)
+    assert sorted(name for name, _ in enums) == sorted(f"_rig_{e}" for e in proto_enums)
+    assert all(rest.strip() == ": uint8_t" for _, rest in enums), enums
 
 
 HARNESS = r"""
@@ -250,28 +236,23 @@ int main(int argc, char** argv) {
 
 
 def encode_vectors(gen_dir, work):
-    cc = shutil.which("cc")
-    if cc is None or not Path("/usr/include/pb_encode.h").is_file():
-        pytest.skip("needs cc and Debian's libnanopb-dev (scripts/setup installs both)")
-    source = work / "harness.c"
+    cxx = shutil.which("c++")
+    if cxx is None or not Path("/usr/include/pb_encode.h").is_file():
+        pytest.skip("needs c++ and Debian's libnanopb-dev (scripts/setup installs both)")
+    source = work / "harness.cpp"
     source.write_text(HARNESS)
     program = work / "harness"
-    subprocess.run([cc, "-std=c99", "-O1", "-I", str(gen_dir), str(source), str(gen_dir / "rig.pb.c"),
-                    "-lprotobuf-nanopb", "-o", str(program)], check=True, capture_output=True,
-                   text=True, timeout=120)
+    subprocess.run([cxx, "-std=c++17", "-O1", "-I", str(gen_dir), str(source),
+                    str(gen_dir / "rig.pb.cpp"), "-lprotobuf-nanopb", "-o", str(program)],
+                   check=True, capture_output=True, text=True, timeout=120)
     done = subprocess.run([str(program), str(FRAMES)], capture_output=True, text=True, timeout=60,
                           check=True)
     return done.stdout.splitlines()
 
 
-def test_both_generators_encode_the_shared_vectors_alike(generated, tmp_path):
-    native, due = generated
-    (tmp_path / "native").mkdir()
-    (tmp_path / "due").mkdir()
-    native_lines = encode_vectors(native, tmp_path / "native")
-    due_lines = encode_vectors(due, tmp_path / "due")
-    assert due_lines == native_lines
-    # The harness really round-trips messages: the vectors that are Requests come back as sent.
+def test_the_generated_code_with_debians_runtime_round_trips_the_shared_vectors(generated, tmp_path):
+    native_lines = encode_vectors(generated, tmp_path)
+    # The vectors that are Requests come back as sent.
     fields = [dict(field.split("=", 1) for field in line.split(";")) for line in native_lines]
     round_trips = [f for f in fields if f["R"] != "!" and f["P"] and f["R"] == f["P"]]
     assert len(round_trips) >= 4, native_lines

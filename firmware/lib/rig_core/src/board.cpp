@@ -13,22 +13,7 @@
 namespace rig {
 namespace {
 
-// The core's enums are the wire's: a change on either side must fail to compile here.
-static_assert(int(ModelCheck::kHeader) == rig_ModelCheck_MODEL_CHECK_HEADER &&
-                  int(ModelCheck::kChunkCrc) == rig_ModelCheck_MODEL_CHECK_CHUNK_CRC &&
-                  int(ModelCheck::kOptions) == rig_ModelCheck_MODEL_CHECK_OPTIONS &&
-                  int(ModelCheck::kLimits) == rig_ModelCheck_MODEL_CHECK_LIMITS,
-              "rig::ModelCheck must match rig.ModelCheck");
-static_assert(int(ModelOrigin::kCompiledIn) == rig_ModelOrigin_MODEL_COMPILED_IN &&
-                  int(ModelOrigin::kPersisted) == rig_ModelOrigin_MODEL_PERSISTED,
-              "rig::ModelOrigin must match rig.ModelOrigin");
-static_assert(int(Fault::kEstop) == rig_FaultCause_FAULT_ESTOP &&
-                  int(Fault::kWatchdog) == rig_FaultCause_FAULT_WATCHDOG,
-              "rig::Fault must match rig.FaultCause");
-static_assert(int(PlaybackState::kDone) == rig_PlaybackState_PLAYBACK_DONE,
-              "rig::PlaybackState must match rig.PlaybackState");
-static_assert(int(Shape::kLemniscate) == rig_TrajectoryShape_TRAJECTORY_LEMNISCATE,
-              "rig::Shape must match rig.TrajectoryShape");
+// The wire's enums against the core's mirrors: wire_enums.cpp.
 static_assert(sizeof(rig_ModelChunk{}.data.bytes) == kFlashPageSize,
               "a model chunk is one flash page (rig.options)");
 // Every request and every board message fits one frame's payload: nanopb's generated bounds
@@ -371,13 +356,10 @@ rig_ErrorCode Board::on_set_limits(const rig_SetLimits& request) {
 }
 
 rig_ErrorCode Board::on_load_trajectory(const rig_LoadTrajectory& request) {
-  // nanopb stores whatever number arrived in the enum field; reading an out-of-range value as the
-  // enum type is undefined behaviour, so the range check reads its bytes as a plain integer.
-  // (Its size follows the ABI: 4 bytes natively, 1 byte with the ARM EABI's short enums.)
-  std::underlying_type_t<rig_TrajectoryShape> shape_number;
-  std::memcpy(&shape_number, &request.shape, sizeof shape_number);
-  if (int32_t(shape_number) < rig_TrajectoryShape_TRAJECTORY_WAYPOINTS ||
-      int32_t(shape_number) > rig_TrajectoryShape_TRAJECTORY_LEMNISCATE ||
+  // nanopb stores whatever number 0..127 arrived (rig_TrajectoryShape is uint8_t in every build,
+  // so any value is defined; 128 and above fail to decode).
+  if (request.shape < rig_TrajectoryShape_TRAJECTORY_WAYPOINTS ||
+      request.shape > rig_TrajectoryShape_TRAJECTORY_LEMNISCATE ||
       request.dwell_ms > kMaxDwellMs || request.loops > kMaxLoops) {
     return rig_ErrorCode_ERR_INVALID;
   }
