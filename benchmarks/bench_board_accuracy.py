@@ -7,7 +7,9 @@ measuring the tip (0.7 mm noise, averaged over each dwell's settled end).
 Two plants: the default simulated module (memoryless), and the module with the calibrated
 hysteresis and creep of host.sim.memory (a plant with memory, data taken in plan order), for
 which the plant's own static map inverted exactly and rounded gives the floor a static model
-can reach.
+can reach. Each order-3 model is also trained with an inverse order below it (--ik-order 1 and
+2, refined on the forward polynomial), the board refining and judging on the forward polynomial
+(image format 3); every row gives the mean and, beside it, the worst point (max).
 
     python3 benchmarks/bench_board_accuracy.py        # a few minutes; needs make firmware
 """
@@ -47,7 +49,7 @@ def errors(points_csv):
 
 def play_all(work, model, label, robot_flags=()):
     print(f"\n{label}")
-    print(f"  {'trajectory':12s} {'on board':>14s} {'host streamed':>14s} {'board/host':>10s}")
+    print(f"  {'trajectory':12s} {'on board (max)':>21s} {'host streamed (max)':>21s} {'board/host':>10s}")
     for name in DEMO_TRAJECTORIES:
         run = work / f"{abs(hash(label))}-{name}"
         code = host(["play", *shape_flags(name), "--virtual", "--model", str(model), "--mode", "both",
@@ -55,8 +57,9 @@ def play_all(work, model, label, robot_flags=()):
         assert code == 0, name
         e = errors(run / "points.csv")
         board, streamed = e["standalone"], e["streamed"]
-        print(f"  {name:12s} {board.mean():6.2f} ± {board.std():4.2f} {streamed.mean():7.2f} ± "
-              f"{streamed.std():4.2f} {board.mean() / streamed.mean():10.3f}")
+        print(f"  {name:12s} {board.mean():6.2f} ± {board.std():4.2f} ({board.max():5.2f}) "
+              f"{streamed.mean():6.2f} ± {streamed.std():4.2f} ({streamed.max():5.2f}) "
+              f"{board.mean() / streamed.mean():10.3f}")
 
 
 def static_floor(robot_static, label):
@@ -92,6 +95,11 @@ def main() -> int:
         assert host(["train", str(data), "--clusters", "14", "--order", "3", "--candidates", "2",
                      "--quantize", "--out", str(model14)]) == 0
         play_all(work, model14, "default module, 14 clusters order 3")
+        for ik in (1, 2):
+            model_ik = work / f"module14-ik{ik}.json"
+            assert host(["train", str(data), "--clusters", "14", "--order", "3", "--ik-order", str(ik),
+                         "--candidates", "2", "--refine", "--quantize", "--out", str(model_ik)]) == 0
+            play_all(work, model_ik, f"default module, 14 clusters order 3 --ik-order {ik} --refine")
 
         plan, memory_data, memory_model = work / "grid.plan", work / "memory.csv", work / "memory.json"
         assert host(["plan", "grid", "--levels", "20", "--out", str(plan)]) == 0
@@ -101,6 +109,13 @@ def main() -> int:
                      "4", "--quantize", "--out", str(memory_model)]) == 0
         play_all(work, memory_model, "module with hysteresis and creep, 14 clusters order 3",
                  ["--robot", "host.sim.memory:calibrated_module"])
+        for ik in (1, 2):
+            model_ik = work / f"memory-ik{ik}.json"
+            assert host(["train", str(memory_data), "--clusters", "14", "--order", "3", "--ik-order",
+                         str(ik), "--candidates", "4", "--refine", "--quantize", "--out",
+                         str(model_ik)]) == 0
+            play_all(work, model_ik, f"module with hysteresis and creep, 14 clusters order 3 "
+                     f"--ik-order {ik} --refine", ["--robot", "host.sim.memory:calibrated_module"])
         from host.sim import PneumaticModule
         static_floor(PneumaticModule().tip, "the plant's static map")
     return 0
