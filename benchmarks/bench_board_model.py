@@ -24,6 +24,10 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 M3COUNT = Path(os.environ.get("M3COUNT", REPO.parent / "shared" / "tools" / "m3count" / "m3count"))
+EIGEN = Path(os.environ.get("RIG_EIGEN_INCLUDE_DIR", "/usr/include/eigen3"))  # libeigen3-dev
+# The Due's flags for the core: no exceptions or RTTI, Eigen's assertions compiled out (the Due
+# build defines EIGEN_NO_DEBUG, the size build NDEBUG), no fused multiply-add.
+CFLAGS = "-ffp-contract=off -fno-exceptions -fno-rtti -DNDEBUG"
 CPU_MHZ = 84.0
 # Cycles per instruction on the SAM3X8E running from flash (4 wait states at 84 MHz behind a
 # 128-bit prefetch buffer): 1 for most ALU instructions, 2 for loads, 3 + a refetch for taken
@@ -84,7 +88,7 @@ def main() -> int:
                    core / "src/model_image.cpp", core / "src/crc32.cpp",
                    REPO / "firmware/model/compiled_in_model.cpp"]
         done = subprocess.run([str(M3COUNT), "-I", str(core / "include"), "-I", str(work),
-                               "--cflags", "-ffp-contract=off", "--keep", str(work / "keep"),
+                               "-I", str(EIGEN), "--cflags", CFLAGS, "--keep", str(work / "keep"),
                                *map(str, sources)], capture_output=True, text=True)
         print(done.stdout)
         if done.returncode != 0:

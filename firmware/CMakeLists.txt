@@ -31,6 +31,24 @@ set(RIG_MODEL_CORE_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/lib/rig_core/src/model.cp
     ${CMAKE_CURRENT_SOURCE_DIR}/lib/rig_core/src/model_image.cpp
     ${CMAKE_CURRENT_SOURCE_DIR}/lib/rig_core/src/crc32.cpp)
 
+# ---------------------------------------------------------------- Eigen
+# The core's linear algebra (rig/eigen.hpp): Eigen 3.4.0 headers, Debian's libeigen3-dev for every
+# CMake build (native and Cortex-M3), the same release as the Due's ArduinoEigen 0.3.2.
+find_path(RIG_EIGEN_INCLUDE_DIR Eigen/Dense PATHS /usr/include/eigen3 NO_CMAKE_FIND_ROOT_PATH
+          DOC "Eigen 3.4.0 headers (Debian: libeigen3-dev)")
+if(NOT RIG_EIGEN_INCLUDE_DIR)
+  message(FATAL_ERROR "Eigen 3.4.0 not found: install libeigen3-dev (scripts/setup does) or set "
+                      "RIG_EIGEN_INCLUDE_DIR")
+endif()
+file(STRINGS ${RIG_EIGEN_INCLUDE_DIR}/Eigen/src/Core/util/Macros.h _rig_eigen_version
+     REGEX "^#define EIGEN_(WORLD|MAJOR|MINOR)_VERSION [0-9]+")
+string(REGEX REPLACE "[^0-9;]" "" _rig_eigen_version "${_rig_eigen_version}")
+string(REPLACE ";" "." _rig_eigen_version "${_rig_eigen_version}")
+if(NOT _rig_eigen_version STREQUAL "3.4.0")
+  message(FATAL_ERROR "Eigen ${_rig_eigen_version} in ${RIG_EIGEN_INCLUDE_DIR}: the core is "
+                      "pinned to Eigen 3.4.0 (ArduinoEigen 0.3.2 on the Due)")
+endif()
+
 # ---------------------------------------------------------------- nanopb runtime
 if(CMAKE_CROSSCOMPILING)
   # The ARM build compiles the runtime from source: nanopb 0.4.7's pb_common.c, pb_decode.c,
@@ -57,6 +75,11 @@ endif()
 add_library(rig_core STATIC ${RIG_CORE_SOURCES} ${RIG_MODEL_SOURCES} ${RIG_PROTO_SOURCES})
 target_include_directories(rig_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/lib/rig_core/include
                            ${RIG_PROTO_INCLUDE_DIR})
+target_include_directories(rig_core SYSTEM PUBLIC ${RIG_EIGEN_INCLUDE_DIR})
+if(NOT CMAKE_CROSSCOMPILING)
+  # Native builds check that no model evaluation allocates (rig/eigen.hpp).
+  target_compile_definitions(rig_core PUBLIC EIGEN_RUNTIME_NO_MALLOC)
+endif()
 target_link_libraries(rig_core PUBLIC rig_nanopb)
 target_compile_options(rig_core PRIVATE $<$<COMPILE_LANGUAGE:CXX>:${RIG_WARNINGS}>)
 # The model's float32 arithmetic must round step by step as the host's reference does
@@ -84,6 +107,7 @@ if(CMAKE_CROSSCOMPILING)
   add_executable(model_eval_m3 ${RIG_REPO_DIR}/tests/firmware/model_eval.cpp
                  cmake/qemu_m3/vectors.c ${RIG_MODEL_CORE_SOURCES})
   target_include_directories(model_eval_m3 PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/lib/rig_core/include)
+  target_include_directories(model_eval_m3 SYSTEM PRIVATE ${RIG_EIGEN_INCLUDE_DIR})
   target_compile_options(model_eval_m3 PRIVATE ${RIG_WARNINGS} -ffp-contract=off)
   target_link_options(model_eval_m3 PRIVATE -specs=rdimon.specs
                       -T${CMAKE_CURRENT_SOURCE_DIR}/cmake/qemu_m3/qemu_m3.ld)
@@ -117,6 +141,8 @@ target_link_libraries(model_eval PRIVATE rig_core)
 target_compile_options(model_eval PRIVATE ${RIG_WARNINGS})
 add_executable(model_eval_ubsan ${RIG_REPO_DIR}/tests/firmware/model_eval.cpp ${RIG_MODEL_CORE_SOURCES})
 target_include_directories(model_eval_ubsan PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/lib/rig_core/include)
+target_include_directories(model_eval_ubsan SYSTEM PRIVATE ${RIG_EIGEN_INCLUDE_DIR})
+target_compile_definitions(model_eval_ubsan PRIVATE EIGEN_RUNTIME_NO_MALLOC)
 set(_rig_ubsan -fsanitize=undefined,float-cast-overflow -fno-sanitize-recover=all -fno-omit-frame-pointer)
 target_compile_options(model_eval_ubsan PRIVATE ${RIG_WARNINGS} -ffp-contract=off ${_rig_ubsan})
 target_link_options(model_eval_ubsan PRIVATE ${_rig_ubsan})

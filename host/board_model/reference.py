@@ -2,10 +2,24 @@
 
 `BoardReference(image).inverse(targets, max_digit)` computes what `rig::Model::inverse`
 (`firmware/lib/rig_core/src/model.cpp`) answers for each target, vectorised over the targets:
-every arithmetic step is a float32 operation in the C++ code's order (numpy float32 elementwise
-operations round like the Cortex-M3's soft-float library and like x86 SSE, and neither fuses a
-multiply-add), so the digits agree bit for bit. Change one, change the other; the agreement test
-(`tests/rig/test_model_path.py`) runs both on 10,000 targets.
+every arithmetic step is a float32 operation in the order Eigen 3.4.0 evaluates the C++ code's
+expressions (numpy float32 elementwise operations round like the Cortex-M3's soft-float library
+and like x86 SSE, and neither fuses a multiply-add), so the digits agree bit for bit. Change one,
+change the other; the agreement tests (`tests/rig/test_model_path.py`,
+`tests/rig/test_board_grid_bit_exact.py`) run both on 10,000 targets per model.
+
+Eigen's order, with EIGEN_DONT_VECTORIZE (scalar code on x86 and the Cortex-M3 alike):
+
+* a coefficient-based product (`lazyProduct`) over an inner size fixed at 3 (J^T r, J^T J, the
+  order-1 inverse A (s - omega), |r|^2) adds pairwise, e0 + (e1 + e2): Eigen unrolls a fixed-size
+  sum by halves (`_sum3`);
+* over an inner size known at run time (the polynomial's terms, J delta) it adds in index order
+  from the first product (`_sum_in_order`);
+* `Eigen::LDLT<Matrix<float, Dynamic, Dynamic, 0, 8, 8>, Lower>` pivots, factors and solves as
+  `_solve_ldlt` spells out: with maximum sizes of 8 Eigen counts its inner products as large, so
+  the update of a column below the diagonal goes through its matrix-vector kernel (each sum from
+  0.0, then subtracted), or through a dot product when one row remains; the triangular solves
+  skip a zero right-hand side.
 """
 from __future__ import annotations
 
@@ -27,6 +41,7 @@ SMALL_COST = F32(1e-4)
 ORDERABLE = F32(3.4e38)
 QUANTIZE_MAX_CHANNELS = 4
 LEFT_MASK, LEFT_IS_NEXT, RIGHT_LEAF = 0x3FFF, 0x3FFF, 0x8000
+ZERO, POSITIVE, NEGATIVE, INDEFINITE = range(4)  # Eigen's internal::SignMatrix of an LDLT
 
 
 @dataclass
@@ -43,6 +58,19 @@ def _orderable(cost):
 
 def _clamp_box(value, lo, hi):
     return np.where(~(value >= lo), lo, np.where(value > hi, hi, value)).astype(F32)
+
+
+def _sum3(e0, e1, e2):
+    """A sum of three float32 terms as Eigen unrolls it: e0 + (e1 + e2)."""
+    return e0 + (e1 + e2)
+
+
+def _sum_in_order(terms):
+    """A sum over a run-time size as Eigen's reduction runs it: from the first term, in order."""
+    total = terms[0]
+    for term in terms[1:]:
+        total = total + term
+    return total
 
 
 def _round_half_away(value):
@@ -134,13 +162,8 @@ class BoardReference:
         im = self.image
         gain, offset = im.gain[clusters], im.offset[clusters]
         d = [targets[:, j] - offset[:, j] for j in range(3)]
-        u = []
-        for i in range(self.n):
-            acc = gain[:, i, 0] * d[0]
-            acc = acc + gain[:, i, 1] * d[1]
-            acc = acc + gain[:, i, 2] * d[2]
-            u.append(acc)
-        return u
+        return [_sum3(gain[:, i, 0] * d[0], gain[:, i, 1] * d[1], gain[:, i, 2] * d[2])
+                for i in range(self.n)]
 
     def _inverse_order1(self, targets) -> BoardAnswer:
         im = self.image
@@ -170,14 +193,15 @@ class BoardReference:
     def _residual(self, weights, m, targets):
         r = np.empty((len(m), 3), dtype=F32)
         for j in range(3):
-            y = weights[:, 0, j].copy()
+            y = weights[:, 0, j] * m[:, 0]
             for t in range(1, self.basis.terms):
                 y = y + weights[:, t, j] * m[:, t]
             r[:, j] = y - targets[:, j]
-        cost = r[:, 0] * r[:, 0]
-        cost = cost + r[:, 1] * r[:, 1]
-        cost = cost + r[:, 2] * r[:, 2]
-        return r, _orderable(cost)
+        return r, self._squared_error(r)
+
+    @staticmethod
+    def _squared_error(r):
+        return _orderable(_sum3(r[:, 0] * r[:, 0], r[:, 1] * r[:, 1], r[:, 2] * r[:, 2]))
 
     def _jacobian(self, weights, m):
         jac = np.zeros((len(m), 3, self.n), dtype=F32)
@@ -189,47 +213,110 @@ class BoardReference:
 
     @staticmethod
     def _gradient(jac, r):
-        g = jac[:, 0, :] * r[:, 0:1]
-        g = g + jac[:, 1, :] * r[:, 1:2]
-        g = g + jac[:, 2, :] * r[:, 2:3]
-        return g
+        return _sum3(jac[:, 0, :] * r[:, 0:1], jac[:, 1, :] * r[:, 1:2], jac[:, 2, :] * r[:, 2:3])
 
     @staticmethod
     def _pushed_out(x, lo, hi, g):
         return ((x <= lo) & (g > 0)) | ((x >= hi) & (g < 0))
 
     def _solve_ldlt(self, system, rhs):
-        """Row-wise LDL^T solve (upper triangle used); ok False where a pivot is not positive."""
-        n, rows = self.n, system.shape[0]
-        lower = np.zeros((rows, n, n), dtype=F32)
-        diag = np.zeros((rows, n), dtype=F32)
-        ok = np.ones(rows, dtype=bool)
-        for c in range(n):
-            pivot = system[:, c, c].copy()
-            for k in range(c):
-                pivot = pivot - lower[:, c, k] * (lower[:, c, k] * diag[:, k])
-            ok &= pivot > 0
-            diag[:, c] = pivot
-            for r in range(c + 1, n):
-                acc = system[:, c, r].copy()
-                for k in range(c):
-                    acc = acc - lower[:, r, k] * (lower[:, c, k] * diag[:, k])
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    lower[:, r, c] = acc / pivot
-        z = np.zeros((rows, n), dtype=F32)
-        for c in range(n):
-            acc = rhs[:, c].copy()
-            for k in range(c):
-                acc = acc - lower[:, c, k] * z[:, k]
-            z[:, c] = acc
-        step = np.zeros((rows, n), dtype=F32)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            for c in range(n - 1, -1, -1):
-                acc = z[:, c] / diag[:, c]
-                for k in range(c + 1, n):
-                    acc = acc - lower[:, k, c] * step[:, k]
-                step[:, c] = acc
-        return step, ok
+        """Eigen::LDLT<MatN, Lower>(system).solve(rhs), row-wise (lower triangle used): ok False
+        where Eigen reports a numerical issue or a system that is not positive (semi)definite
+        (the step is refused). Pivoting, products and solves in Eigen 3.4.0's order
+        (ldlt_inplace<Lower>::unblocked, LDLT::_solve_impl_transposed)."""
+        n, count = self.n, len(system)
+        mat = system.copy()
+        rows = np.arange(count)
+        transpositions = np.tile(np.arange(n), (count, 1))
+        ok = np.ones(count, dtype=bool)
+        if n == 1:
+            sign = np.where(mat[:, 0, 0] < 0, NEGATIVE, np.where(mat[:, 0, 0] > 0, POSITIVE, ZERO))
+        else:
+            sign = np.full(count, ZERO)
+            active = np.ones(count, dtype=bool)  # rows that have not returned early
+            found_zero = np.zeros(count, dtype=bool)
+            for k in range(n):
+                # the largest |diagonal| of the corner, the first one on a tie (NaN never wins)
+                biggest, pivot = np.abs(mat[:, k, k]), np.full(count, k)
+                for j in range(k + 1, n):
+                    value = np.abs(mat[:, j, j])
+                    take = value > biggest
+                    biggest, pivot = np.where(take, value, biggest), np.where(take, j, pivot)
+                pivot = np.where(active, pivot, k)
+                transpositions[active, k] = pivot[active]
+                # the symmetric swap of k and pivot, in the lower triangle
+                a, b = mat[rows, k, :k].copy(), mat[rows, pivot, :k].copy()
+                mat[rows, k, :k], mat[rows, pivot, :k] = b, a
+                for i in range(k + 1, n):
+                    below = i > pivot  # col(k).tail(s) <-> col(pivot).tail(s)
+                    a, b = mat[rows, i, k].copy(), mat[rows, i, pivot].copy()
+                    mat[rows, i, k] = np.where(below, b, a)
+                    mat[rows, i, pivot] = np.where(below, a, b)
+                a, b = mat[rows, k, k].copy(), mat[rows, pivot, pivot].copy()
+                mat[rows, k, k], mat[rows, pivot, pivot] = b, a
+                for i in range(k + 1, n):
+                    between = i < pivot
+                    a, b = mat[rows, i, k].copy(), mat[rows, pivot, i].copy()
+                    mat[rows, i, k] = np.where(between, b, a)
+                    mat[rows, pivot, i] = np.where(between, a, b)
+                remaining = n - k - 1
+                if k > 0:
+                    temp = [mat[:, j, j] * mat[:, k, j] for j in range(k)]  # D A10^T
+                    mat[:, k, k] = np.where(active, mat[:, k, k] - _sum_in_order(
+                        [mat[:, k, j] * temp[j] for j in range(k)]), mat[:, k, k])
+                    if remaining == 1:  # one row left: a dot product, added with alpha -1
+                        dot = _sum_in_order([mat[:, k + 1, j] * temp[j] for j in range(k)])
+                        mat[:, k + 1, k] = np.where(active, mat[:, k + 1, k] + -dot, mat[:, k + 1, k])
+                    elif remaining > 1:  # the column-major matrix-vector kernel
+                        for i in range(k + 1, n):
+                            acc = np.zeros(count, dtype=F32)
+                            for j in range(k):
+                                acc = mat[:, i, j] * temp[j] + acc
+                            mat[:, i, k] = np.where(active, acc * F32(-1) + mat[:, i, k], mat[:, i, k])
+                akk = mat[:, k, k]
+                valid = np.abs(akk) > 0
+                if k == 0:  # the whole diagonal is zero (or NaN): a zero matrix is fine
+                    stop = active & ~valid
+                    zero_below = np.ones(count, dtype=bool)
+                    for j in range(n - 1):
+                        zero_below &= np.all(mat[:, j + 1:, j] == 0, axis=1)
+                    ok = np.where(stop, zero_below, ok)
+                    transpositions[stop] = np.arange(n)
+                    active &= ~stop
+                if remaining > 0:
+                    divide = active & valid
+                    mat[:, k + 1:, k] = np.where(divide[:, None], mat[:, k + 1:, k] / akk[:, None],
+                                                 mat[:, k + 1:, k])
+                    ok &= ~(active & ~valid & ~np.all(mat[:, k + 1:, k] == 0, axis=1))
+                ok &= ~(active & found_zero & valid)
+                found_zero |= active & ~valid
+                sign = np.where(~active, sign,
+                                np.where(sign == POSITIVE, np.where(akk < 0, INDEFINITE, sign),
+                                np.where(sign == NEGATIVE, np.where(akk > 0, INDEFINITE, sign),
+                                np.where(sign == ZERO, np.where(akk > 0, POSITIVE,
+                                                                np.where(akk < 0, NEGATIVE, sign)),
+                                         sign))))
+        ok &= (sign == POSITIVE) | (sign == ZERO)  # LDLT::isPositive
+        b = rhs.copy()
+        for k in range(n):  # P b
+            j = transpositions[:, k]
+            a, c = b[rows, k].copy(), b[rows, j].copy()
+            b[rows, k], b[rows, j] = c, a
+        for i in range(n):  # L y = P b, unit diagonal, column by column
+            nonzero = b[:, i] != 0
+            for s in range(i + 1, n):
+                b[:, s] = np.where(nonzero, b[:, s] - b[:, i] * mat[:, s, i], b[:, s])
+        diagonal = mat[:, np.arange(n), np.arange(n)]
+        b = np.where(np.abs(diagonal) > np.finfo(F32).tiny, b / diagonal, F32(0))  # D^+ y
+        for k in range(1, n):  # L^T x = D^+ y, unit diagonal, row by row from the last
+            i = n - 1 - k
+            b[:, i] = b[:, i] - _sum_in_order([mat[:, i + 1 + t, i] * b[:, i + 1 + t]
+                                               for t in range(k)])
+        for k in range(n - 1, -1, -1):  # P^T x
+            j = transpositions[:, k]
+            a, c = b[rows, k].copy(), b[rows, j].copy()
+            b[rows, k], b[rows, j] = c, a
+        return b.astype(F32), ok
 
     def _start(self, cluster, targets, limits):
         """Each row's search in its cluster, started at the clamped order-1 inverse (as
@@ -270,17 +357,16 @@ class BoardReference:
             system = np.zeros((len(a_rows), n, n), dtype=F32)
             rhs = np.zeros((len(a_rows), n), dtype=F32)
             for a in range(n):
-                for b in range(a, n):
-                    h = J[:, 0, a] * J[:, 0, b]
-                    h = h + J[:, 1, a] * J[:, 1, b]
-                    h = h + J[:, 2, a] * J[:, 2, b]
+                for b in range(a + 1):  # the lower triangle of J^T J
+                    h = _sum3(J[:, 0, a] * J[:, 0, b], J[:, 1, a] * J[:, 1, b], J[:, 2, a] * J[:, 2, b])
                     system[:, a, b] = np.where(free[:, a] & free[:, b], h, F32(0))
                 h = system[:, a, a]
                 damped = h + st["damping"][a_rows] * h
                 damped = damped + DIAGONAL_FLOOR
                 system[:, a, a] = np.where(free[:, a], damped, F32(1))
                 rhs[:, a] = np.where(free[:, a], -g[:, a], F32(0))
-            step, ok = self._solve_ldlt(system, rhs)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                step, ok = self._solve_ldlt(system, rhs)
             trial_x = _clamp_box(x + step, x_lo, x_hi)
             trial_m = self._monomials(trial_x)
             weights = st["weights"][a_rows]
@@ -367,16 +453,11 @@ class BoardReference:
                 for a in range(n):
                     if bits[a]:
                         duplicate |= digit[1, :, a] == digit[0, :, a]
-                rq = r.copy()
-                for j in range(3):
-                    acc = rq[:, j]
-                    for a in range(n):
-                        acc = acc + jac[:, j, a] * delta[bits[a], row_index, a]
-                    rq[:, j] = acc
-                cost = rq[:, 0] * rq[:, 0]
-                cost = cost + rq[:, 1] * rq[:, 1]
-                cost = cost + rq[:, 2] * rq[:, 2]
-                cost = _orderable(cost)
+                rq = np.empty_like(r)
+                for j in range(3):  # r + J delta
+                    rq[:, j] = r[:, j] + _sum_in_order([jac[:, j, a] * delta[bits[a], row_index, a]
+                                                        for a in range(n)])
+                cost = self._squared_error(rq)
                 take = ~duplicate & ((combination == 0) | (cost < chosen_cost))
                 choice[take], chosen_cost[take] = combination, cost[take]
             digits = np.empty((rows, n), dtype=np.uint8)

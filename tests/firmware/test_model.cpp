@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "model_image_builder.hpp"
+#include "rig/eigen.hpp"
 #include "rig/model.hpp"
 
 namespace {
@@ -311,6 +312,57 @@ TEST(Model, FarAndHugeTargetsGiveBoundedDigits) {
     const rig::InverseResult r = model.inverse(t, kLimits82);
     for (int c = 0; c < 3; ++c) EXPECT_LE(r.digits[c], 82);
     EXPECT_TRUE(r.clamped);
+  }
+}
+
+// Every native evaluation runs under rig::EigenHeapForbidden (Model::inverse): this shows the
+// guard is live in this build, NDEBUG or not, so the model tests and the 10,000-target agreement
+// runs (tools/model_eval, the virtual Due) would abort on any Eigen allocation.
+TEST(ModelHeap, AnEigenAllocationWhileTheGuardLivesAborts) {
+  EXPECT_DEATH(
+      {
+        const rig::EigenHeapForbidden no_heap;
+        Eigen::MatrixXf heap_backed(40, 40);
+        heap_backed.setZero();
+      },
+      "heap allocation is forbidden");
+  Eigen::MatrixXf outside_the_guard(4, 4);  // allowed again once it is gone
+  outside_the_guard.setZero();
+  EXPECT_EQ(outside_the_guard.sum(), 0.0f);
+}
+
+// A linear plant of `channels` inputs: input i moves tip coordinate i % 3 by 10 mm per scaled
+// unit (x = u / 50 - 1); the order-1 inverse is off, so the refinement solves a system.
+ImageSpec linear_plant_of(uint8_t channels) {
+  ImageSpec s;
+  s.channels = channels;
+  s.refine_order = 1;
+  s.iterations = 4;
+  s.flags = rig::kFlagQuantize;
+  s.gain.assign(size_t{channels} * 3, 0.0f);
+  s.weights.assign(size_t{rig::term_count(channels, 1)} * 3, 0.0f);
+  s.scaling.assign(size_t{channels} * 4, 0.0f);
+  const float scaling[4] = {0.02f, -1.0f, 50.0f, 50.0f};  // gain, offset, ugain, uoffset
+  for (uint8_t i = 0; i < channels; ++i) {
+    s.gain[3 * i + i % 3] = 4.0f;
+    s.weights[3 * (1 + i) + i % 3] = 10.0f;
+    for (int part = 0; part < 4; ++part) s.scaling[part * channels + i] = scaling[part];
+  }
+  s.offset = {-10, -10, -10};
+  s.lower.assign(channels, 0.0f);
+  s.upper.assign(channels, 100.0f);
+  s.centroids.assign(channels, 0);
+  return s;
+}
+
+TEST(ModelHeap, TheRefinedInverseOfEveryChannelCountRunsUnderTheGuard) {
+  for (uint8_t channels : {1, 3, 5, 8}) {
+    const auto image = build_image(linear_plant_of(channels));
+    const Model model(rig::ModelImage{image.data(), image.size()});
+    ASSERT_TRUE(model.loaded()) << int(channels);
+    const float target[3] = {3.0f, -2.0f, 1.0f};
+    const rig::InverseResult r = model.inverse(target, kLimits82);  // aborts on an allocation
+    EXPECT_FALSE(std::isnan(r.predicted_error_mm)) << int(channels);
   }
 }
 

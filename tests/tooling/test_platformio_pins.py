@@ -11,6 +11,11 @@ Cortex-M3 size build, scripts/nanopb-runtime); the generated code's header versi
 These tests check that every pin says what this module says, and that the generated code, with
 Debian's runtime, encodes the shared vectors (tests/rig/vectors/frames.hex) as they were sent.
 
+The Eigen decision: the core's linear algebra is Eigen 3.4.0 everywhere, ArduinoEigen ARDUINO_EIGEN
+on the Due (its copy of Eigen 3.4.0) and Debian's libeigen3-dev for the CMake builds, included
+through one header (rig/eigen.hpp), so the host reference's order of operations holds on every
+board.
+
 PlatformIO cannot run here (no registry for it), so nothing here needs it.
 """
 
@@ -34,6 +39,8 @@ WHEEL_CACHE = REPO / "build" / "nanopb-wheels"
 NATIVE_NANOPB_RUNTIME = "0.4.7"
 DUE_NANOPB = "0.4.9.1"
 DUE_NANOPB_REGISTRY = "0.4.91"  # the registry drops the third dot of four-part versions
+ARDUINO_EIGEN = "0.3.2"  # hideakitai/ArduinoEigen, which ships Eigen EIGEN
+EIGEN = "3.4.0"
 FIRST_FIXED_PLATFORMIO_SCRIPT = (0, 4, 9)
 EXACT = re.compile(r"^\d+(\.\d+)*$")
 
@@ -103,9 +110,29 @@ def test_every_library_and_package_is_pinned_exactly():
     assert "platformio/toolchain-gccarmnoneeabi" in packages
 
 
-def test_the_firmware_needs_no_linear_algebra_library_and_never_fuses_float_operations():
-    # the board's digits agree bit for bit with host.board_model.reference only so
-    assert not any("Eigen" in name for name in lib_deps())
+def test_the_due_builds_on_the_eigen_release_every_other_build_uses_and_never_fuses():
+    # the board's digits agree bit for bit with host.board_model.reference only so: the Due's
+    # ArduinoEigen ships the Eigen that firmware/CMakeLists.txt requires of libeigen3-dev, and
+    # scripts/setup installs that package
+    deps = lib_deps()
+    assert deps.get("hideakitai/ArduinoEigen", (None, None))[1] == ARDUINO_EIGEN, (
+        f"platformio.ini must pin hideakitai/ArduinoEigen @ {ARDUINO_EIGEN} (Eigen {EIGEN})")
+    assert not any("ArxTypeTraits" in name for name in deps), (
+        "ArxTypeTraits comes with ArduinoEigen; listing it again (unpinned) is redundant")
+    lists = (REPO / "firmware" / "CMakeLists.txt").read_text()
+    assert f'STREQUAL "{EIGEN}"' in lists
+    packages = re.search(r"^debian_packages=\((.*?)^\)", (REPO / "scripts" / "setup").read_text(),
+                         re.M | re.S).group(1).split()
+    assert "libeigen3-dev" in packages
+    header = (REPO / "firmware" / "lib" / "rig_core" / "include" / "rig" / "eigen.hpp").read_text()
+    assert "#include <ArduinoEigenDense.h>" in header and "#include <Eigen/Dense>" in header
+    assert "#define EIGEN_DONT_VECTORIZE" in header
+    # only that header includes Eigen or anything of Arduino's in the core
+    core = REPO / "firmware" / "lib" / "rig_core"
+    for path in sorted(core.rglob("*.[ch]pp")):
+        includes = re.findall(r'^#include [<"]([^>"]+)[>"]', path.read_text(), re.M)
+        if path.name != "eigen.hpp":
+            assert not [i for i in includes if i.startswith(("Eigen", "Arduino"))], (path, includes)
     assert "-ffp-contract=off" in lines(ini()["env"]["build_flags"])
 
 

@@ -2,8 +2,25 @@
 
 #include <cmath>
 
+#include "rig/eigen.hpp"
+
 namespace rig {
 namespace {
+
+// Every matrix has a fixed size or a fixed maximum size (storage for the largest, the size set
+// at run time), so nothing is allocated. Sums follow Eigen's order, which the host reference
+// mirrors: a coefficient-based product (lazyProduct) over a fixed inner size of 3 adds pairwise,
+// a + (b + c) (Eigen unrolls the sum by halves), over a run-time inner size in index order from
+// the first product; LLT's own products and solves as documented in host.board_model.reference.
+using Eigen::Dynamic;
+using Vec3 = Eigen::Vector3f;
+using VecN = Eigen::Matrix<float, Dynamic, 1, Eigen::ColMajor, kMaxChannels, 1>;
+using MatN = Eigen::Matrix<float, Dynamic, Dynamic, Eigen::ColMajor, kMaxChannels, kMaxChannels>;
+using Jacobian = Eigen::Matrix<float, 3, Dynamic, Eigen::ColMajor, 3, kMaxChannels>;
+using Monomials = Eigen::Matrix<float, Dynamic, 1, Eigen::ColMajor, kMaxTerms, 1>;
+using Weights = Eigen::Matrix<float, Dynamic, 3, Eigen::RowMajor, kMaxTerms, 3>;  // terms x 3
+using Gain = Eigen::Matrix<float, Dynamic, 3, Eigen::RowMajor, kMaxChannels, 3>;  // A: N x 3
+using MaskN = Eigen::Matrix<bool, Dynamic, 1, Eigen::ColMajor, kMaxChannels, 1>;
 
 constexpr float kInitialDamping = 1e-3f;
 constexpr float kDampingDown = 0.1f;
@@ -61,80 +78,55 @@ float round_half_away(float value) {
   return value - down >= 0.5f ? down + 1.0f : down;
 }
 
-// The polynomial of one cluster at scaled inputs x: monomials, tip, residual, Jacobian.
-struct Polynomial {
-  const Basis& basis;
-  F32Array weights;  // this cluster's terms x 3
+// |r|^2 of a tip residual, r0^2 + (r1^2 + r2^2); NaN (a polynomial overflowing on a far target)
+// sorts last, so every comparison is total.
+float squared_error(const Vec3& r) { return orderable(r.squaredNorm()); }
 
-  void monomials(const float* x, float* m) const {
-    m[0] = 1.0f;
-    for (uint16_t t = 1; t < basis.terms; ++t) m[t] = m[basis.parent[t]] * x[basis.var[t]];
+// A cluster's order-1 inverse A (s - omega) (eq. 2.37), unclamped, in digits.
+void order1_inverse(const ModelTables& t, uint8_t cluster, const Vec3& target, VecN& u) {
+  const uint8_t n = t.channel_count;
+  Gain gain(n, 3);
+  t.gain.copy_to(gain.data(), size_t{cluster} * n * 3, size_t{n} * 3);
+  Vec3 offset;
+  t.offset.copy_to(offset.data(), size_t{cluster} * 3, 3);
+  const Vec3 d = target - offset;
+  u.noalias() = gain.lazyProduct(d);
+}
+
+// The polynomial of one cluster at scaled inputs x: monomials, tip residual, Jacobian.
+struct Polynomial {
+  const Basis* basis = nullptr;
+  uint8_t inputs = 0;
+  Weights weights;  // this cluster's terms x 3, copied out of the image
+
+  void load(const ModelTables& t, const Basis& b, uint8_t cluster) {
+    basis = &b;
+    inputs = t.channel_count;
+    weights.resize(t.term_count, 3);
+    t.weights.copy_to(weights.data(), size_t{cluster} * t.term_count * 3, size_t{t.term_count} * 3);
   }
-  // r = f(x) - s from the monomials; returns |r|^2 (accumulated in channel order).
-  float residual(const float* m, const float* target, float* r) const {
-    for (int j = 0; j < 3; ++j) {
-      float y = weights[j];
-      for (uint16_t t = 1; t < basis.terms; ++t) y = y + weights[3 * t + j] * m[t];
-      r[j] = y - target[j];
-    }
-    float cost = r[0] * r[0];
-    cost = cost + r[1] * r[1];
-    cost = cost + r[2] * r[2];
-    return orderable(cost);
+  void monomials(const VecN& x, Monomials& m) const {
+    m.resize(basis->terms);
+    m(0) = 1.0f;
+    for (uint16_t t = 1; t < basis->terms; ++t) m(t) = m(basis->parent[t]) * x(basis->var[t]);
   }
-  void jacobian(const float* m, float (*jac)[kMaxChannels]) const {
-    for (int j = 0; j < 3; ++j) {
-      for (uint8_t i = 0; i < basis.inputs; ++i) jac[j][i] = 0.0f;
-    }
-    for (uint16_t e = 0; e < basis.derivative_count; ++e) {
-      const Basis::Derivative& d = basis.derivatives[e];
-      const float dm = d.power == 1 ? m[d.lowered] : kPowers[d.power] * m[d.lowered];
-      for (int j = 0; j < 3; ++j) {
-        jac[j][d.var] = jac[j][d.var] + weights[3 * d.term + j] * dm;
-      }
+  // r = f(x) - s from the monomials (each tip coordinate summed over the terms in order); |r|^2.
+  float residual(const Monomials& m, const Vec3& target, Vec3& r) const {
+    r.noalias() = weights.transpose().lazyProduct(m);
+    r -= target;
+    return squared_error(r);
+  }
+  // d f / d x: each derivative entry adds its term's weights, times power * lowered monomial,
+  // to its variable's column.
+  void jacobian(const Monomials& m, Jacobian& jac) const {
+    jac.setZero(3, inputs);
+    for (uint16_t e = 0; e < basis->derivative_count; ++e) {
+      const Basis::Derivative& d = basis->derivatives[e];
+      const float dm = d.power == 1 ? m(d.lowered) : kPowers[d.power] * m(d.lowered);
+      jac.col(d.var) += dm * weights.row(d.term).transpose();
     }
   }
 };
-
-// Solves M d = rhs for the symmetric positive definite M (n x n, upper triangle used) by
-// LDL^T in a fixed order; false when a pivot is not positive (the step is then refused).
-bool solve_ldlt(float (*m)[kMaxChannels], const float* rhs, float* d, uint8_t n) {
-  float l[kMaxChannels][kMaxChannels];
-  float diag[kMaxChannels];
-  for (uint8_t c = 0; c < n; ++c) {
-    float pivot = m[c][c];
-    for (uint8_t k = 0; k < c; ++k) pivot = pivot - l[c][k] * (l[c][k] * diag[k]);
-    if (!(pivot > 0.0f)) return false;
-    diag[c] = pivot;
-    for (uint8_t r = c + 1; r < n; ++r) {
-      float acc = m[c][r];
-      for (uint8_t k = 0; k < c; ++k) acc = acc - l[r][k] * (l[c][k] * diag[k]);
-      l[r][c] = acc / pivot;
-    }
-  }
-  float z[kMaxChannels];
-  for (uint8_t c = 0; c < n; ++c) {
-    float acc = rhs[c];
-    for (uint8_t k = 0; k < c; ++k) acc = acc - l[c][k] * z[k];
-    z[c] = acc;
-  }
-  for (int c = n - 1; c >= 0; --c) {
-    float acc = z[c] / diag[c];
-    for (uint8_t k = static_cast<uint8_t>(c + 1); k < n; ++k) acc = acc - l[k][c] * d[k];
-    d[c] = acc;
-  }
-  return true;
-}
-
-// g = J^T r, in channel order.
-void gradient(const float (*jac)[kMaxChannels], const float* r, uint8_t n, float* g) {
-  for (uint8_t a = 0; a < n; ++a) {
-    float acc = jac[0][a] * r[0];
-    acc = acc + jac[1][a] * r[1];
-    acc = acc + jac[2][a] * r[2];
-    g[a] = acc;
-  }
-}
 
 bool pushed_out(float x, float lo, float hi, float g) {
   return (x <= lo && g > 0.0f) || (x >= hi && g < 0.0f);
@@ -142,9 +134,9 @@ bool pushed_out(float x, float lo, float hi, float g) {
 
 // One point of the search: scaled inputs, monomials, residual and cost.
 struct Point {
-  float x[kMaxChannels];
-  float m[kMaxTerms];
-  float r[3];
+  VecN x;
+  Monomials m;
+  Vec3 r;
   float cost;
 };
 
@@ -154,18 +146,18 @@ struct Point {
 // is refused and only the damping changes.
 struct Refinement {
   uint8_t cluster = 0;
-  const Polynomial* poly = nullptr;
+  Polynomial poly;
   uint8_t n = 0;
   Point points[2];
   Point* best = &points[0];
   Point* trial = &points[1];
-  float lo[kMaxChannels], hi[kMaxChannels];      // the box, digits
-  float x_lo[kMaxChannels], x_hi[kMaxChannels];  // the box, scaled
+  VecN lo, hi;      // the box, digits
+  VecN x_lo, x_hi;  // the box, scaled
   int8_t beyond[kMaxChannels];  // the start was cut by the box: -1 below, +1 above
-  float jac[3][kMaxChannels];
-  float g[kMaxChannels];
-  float hessian[kMaxChannels][kMaxChannels];
-  bool free[kMaxChannels];
+  Jacobian jac;
+  VecN g;
+  MatN hessian;  // J^T J, lower triangle
+  MaskN free;
   bool point_changed = true;
   bool jacobian_stale = true;  // computed when an iteration or the digits need it, not before
   float damping = kInitialDamping;
@@ -175,9 +167,8 @@ struct Refinement {
   Refinement(const Refinement&) = delete;  // best and trial point into this object
   Refinement& operator=(const Refinement&) = delete;
 
-  void start(uint8_t cluster_number, const Polynomial* polynomial, uint8_t channels) {
+  void start(uint8_t cluster_number, uint8_t channels) {
     cluster = cluster_number;
-    poly = polynomial;
     n = channels;
     best = &points[0];
     trial = &points[1];
@@ -189,11 +180,11 @@ struct Refinement {
 
   void ensure_jacobian() {
     if (!jacobian_stale) return;
-    poly->jacobian(best->m, jac);
+    poly.jacobian(best->m, jac);
     jacobian_stale = false;
   }
 
-  void iterate(const float* target, uint8_t iterations) {
+  void iterate(const Vec3& target, uint8_t iterations) {
     for (uint8_t iteration = 0; iteration < iterations && !done; ++iteration) {
       if (best->cost <= kSmallCost) {
         done = true;
@@ -201,38 +192,41 @@ struct Refinement {
       }
       if (point_changed) {
         ensure_jacobian();
-        gradient(jac, best->r, n, g);
-        for (uint8_t a = 0; a < n; ++a) {
-          free[a] = !pushed_out(best->x[a], x_lo[a], x_hi[a], g[a]);
-          for (uint8_t b = a; b < n; ++b) {
-            float h = jac[0][a] * jac[0][b];
-            h = h + jac[1][a] * jac[1][b];
-            h = h + jac[2][a] * jac[2][b];
-            hessian[a][b] = h;
-          }
-        }
+        g.noalias() = jac.transpose().lazyProduct(best->r);
+        free.resize(n);
+        for (uint8_t a = 0; a < n; ++a) free(a) = !pushed_out(best->x(a), x_lo(a), x_hi(a), g(a));
+        hessian.resize(n, n);
+        hessian.triangularView<Eigen::Lower>() = jac.transpose().lazyProduct(jac);
         point_changed = false;
       }
-      float system[kMaxChannels][kMaxChannels];
-      float rhs[kMaxChannels];
+      // The damped normal equations of the free variables; a variable held on its bound keeps
+      // a unit row, so its step is 0.
+      MatN system = MatN::Zero(n, n);
+      VecN rhs(n);
+      for (uint8_t b = 0; b < n; ++b) {
+        for (uint8_t a = b; a < n; ++a) system(a, b) = free(a) && free(b) ? hessian(a, b) : 0.0f;
+      }
       for (uint8_t a = 0; a < n; ++a) {
-        for (uint8_t b = a; b < n; ++b) system[a][b] = free[a] && free[b] ? hessian[a][b] : 0.0f;
-        if (free[a]) {
-          const float h = system[a][a];
-          system[a][a] = h + damping * h;
-          system[a][a] = system[a][a] + kDiagonalFloor;
-          rhs[a] = -g[a];
+        if (free(a)) {
+          const float h = system(a, a);
+          system(a, a) = h + damping * h;
+          system(a, a) = system(a, a) + kDiagonalFloor;
+          rhs(a) = -g(a);
         } else {
-          system[a][a] = 1.0f;
-          rhs[a] = 0.0f;
+          system(a, a) = 1.0f;
+          rhs(a) = 0.0f;
         }
       }
-      float step[kMaxChannels];
+      // Eigen's LDLT (no square roots, and unlike LLT no blocked path that links a heap);
+      // a system that is not positive definite in float32 gives no step.
+      const Eigen::LDLT<MatN, Eigen::Lower> factor(system);
       bool improved = false;
-      if (solve_ldlt(system, rhs, step, n)) {
-        for (uint8_t a = 0; a < n; ++a) trial->x[a] = clamp_box(best->x[a] + step[a], x_lo[a], x_hi[a]);
-        poly->monomials(trial->x, trial->m);
-        trial->cost = poly->residual(trial->m, target, trial->r);
+      if (factor.info() == Eigen::Success && factor.isPositive()) {
+        const VecN step = factor.solve(rhs);
+        trial->x.resize(n);
+        for (uint8_t a = 0; a < n; ++a) trial->x(a) = clamp_box(best->x(a) + step(a), x_lo(a), x_hi(a));
+        poly.monomials(trial->x, trial->m);
+        trial->cost = poly.residual(trial->m, target, trial->r);
         improved = trial->cost < best->cost;
       }
       if (!improved) {
@@ -256,11 +250,11 @@ struct Refinement {
 // scaled inputs (fixed point, kCentroidScale), the first on a tie. x lies in its box, inside
 // [-1, 1] for an exported model; the clamp keeps any image's conversion in range, and int64
 // sums hold any image's centroids.
-uint8_t nearest_cluster(const ModelTables& t, const float* x) {
+uint8_t nearest_cluster(const ModelTables& t, const VecN& x) {
   const uint8_t n = t.channel_count;
   int32_t fixed[kMaxChannels];
   for (uint8_t i = 0; i < n; ++i) {
-    fixed[i] = static_cast<int32_t>(clamp_box(x[i], -8.0f, 8.0f) * float(kCentroidScale));
+    fixed[i] = static_cast<int32_t>(clamp_box(x(i), -8.0f, 8.0f) * float(kCentroidScale));
   }
   uint8_t nearest = 0;
   int64_t nearest_distance = 0;
@@ -284,13 +278,13 @@ uint8_t nearest_cluster(const ModelTables& t, const float* x) {
 // A candidate's solution judged by the polynomial of the cluster it lies in; `cluster`'s own
 // cost when that is its own.
 float judged_cost(const ModelTables& t, const Basis& basis, const Point& point, uint8_t cluster,
-                  const float* target_mm) {
+                  const Vec3& target, Polynomial& scratch) {
   const uint8_t owner = nearest_cluster(t, point.x);
   if (owner == cluster) return point.cost;
   // The same basis, so the same monomials: only the owner's weights differ.
-  const Polynomial poly{basis, t.weights + size_t{owner} * t.term_count * 3};
-  float r[3];
-  return poly.residual(point.m, target_mm, r);
+  scratch.load(t, basis, owner);
+  Vec3 r;
+  return scratch.residual(point.m, target, r);
 }
 
 // Composition order of the host's basis: for one total degree, exponent tuples with the
@@ -404,26 +398,21 @@ InverseResult Model::inverse_order1(const float target_mm[3]) const {
   const ModelTables& t = tables_;
   InverseResult result;
   const uint8_t cluster = predict_cluster(target_mm);
-  const size_t n = t.channel_count;
-  const F32Array gain = t.gain + size_t{cluster} * n * 3;
-  const F32Array offset = t.offset + size_t{cluster} * 3;
-  const float d0 = target_mm[0] - offset[0];
-  const float d1 = target_mm[1] - offset[1];
-  const float d2 = target_mm[2] - offset[2];
+  const uint8_t n = t.channel_count;
+  VecN u(n);
+  order1_inverse(t, cluster, Vec3(target_mm[0], target_mm[1], target_mm[2]), u);
   result.cluster = cluster;
   result.predicted_error_mm = NAN;  // no forward model on board
-  for (size_t i = 0; i < n; ++i) {
-    float u = gain[3 * i] * d0;  // eq. 2.37
-    u = u + gain[3 * i + 1] * d1;
-    u = u + gain[3 * i + 2] * d2;
-    result.digits[i] = clamp_round(u, t.lower[cluster * n + i], t.upper[cluster * n + i],
-                                   result.clamped);
+  for (uint8_t i = 0; i < n; ++i) {
+    result.digits[i] = clamp_round(u(i), t.lower[size_t{cluster} * n + i],
+                                   t.upper[size_t{cluster} * n + i], result.clamped);
   }
   return result;
 }
 
 InverseResult Model::inverse(const float target_mm[3], const uint8_t* max_digit) const {
   if (!loaded_) return InverseResult{};
+  const EigenHeapForbidden no_heap;
   const ModelTables& t = tables_;
   if (t.refine_order == 0) return inverse_order1(target_mm);
 
@@ -432,6 +421,7 @@ InverseResult Model::inverse(const float target_mm[3], const uint8_t* max_digit)
   const F32Array scale_offset = t.scaling + n;
   const F32Array unscale_gain = t.scaling + 2 * n;
   const F32Array unscale_offset = t.scaling + 3 * n;
+  const Vec3 target(target_mm[0], target_mm[1], target_mm[2]);
 
   // 1-3: each candidate is started at its clamped order-1 inverse, refined on its own
   // polynomial inside its box, and then judged as the host's forward model judges inputs: by
@@ -444,41 +434,38 @@ InverseResult Model::inverse(const float target_mm[3], const uint8_t* max_digit)
     leaf = t.leaves + size_t(leaf_of(target_mm)) * t.candidates;
     candidate_count = t.candidates;
   }
-  Polynomial polys[2] = {{basis_, F32Array()}, {basis_, F32Array()}};
   Refinement searches[2];
+  Polynomial owner;  // judging: the polynomial of the cluster a solution lands in
   Refinement* chosen = nullptr;
   float chosen_cost = INFINITY;
   for (uint16_t c = 0; c < candidate_count; ++c) {
     const uint8_t cluster = leaf != nullptr ? leaf[c] : static_cast<uint8_t>(c);
     if (cluster == kNoCandidate) break;
     Refinement& s = chosen == &searches[0] ? searches[1] : searches[0];
-    Polynomial& poly = polys[&s - searches];
-    poly.weights = t.weights + size_t{cluster} * t.term_count * 3;
-    s.start(cluster, &poly, n);
-    const F32Array gain = t.gain + size_t{cluster} * n * 3;
-    const F32Array offset = t.offset + size_t{cluster} * 3;
-    const float d0 = target_mm[0] - offset[0];
-    const float d1 = target_mm[1] - offset[1];
-    const float d2 = target_mm[2] - offset[2];
+    s.start(cluster, n);
+    s.poly.load(t, basis_, cluster);
+    VecN u(n);
+    order1_inverse(t, cluster, target, u);
+    s.lo.resize(n);
+    s.hi.resize(n);
+    s.x_lo.resize(n);
+    s.x_hi.resize(n);
+    s.best->x.resize(n);
     for (uint8_t i = 0; i < n; ++i) {
-      s.lo[i] = t.lower[size_t{cluster} * n + i];
-      s.hi[i] = t.upper[size_t{cluster} * n + i];
+      s.lo(i) = t.lower[size_t{cluster} * n + i];
+      s.hi(i) = t.upper[size_t{cluster} * n + i];
       const float limit = static_cast<float>(max_digit[i]);
-      if (s.hi[i] > limit) s.hi[i] = limit;
-      if (s.lo[i] > s.hi[i]) s.lo[i] = s.hi[i];  // the safety limit wins
-      float u = gain[3 * i] * d0;  // eq. 2.37
-      u = u + gain[3 * i + 1] * d1;
-      u = u + gain[3 * i + 2] * d2;
-      s.beyond[i] = !(u >= s.lo[i]) ? -1 : (u > s.hi[i] ? 1 : 0);
-      u = clamp_box(u, s.lo[i], s.hi[i]);
-      s.best->x[i] = u * scale_gain[i] + scale_offset[i];
-      s.x_lo[i] = s.lo[i] * scale_gain[i] + scale_offset[i];
-      s.x_hi[i] = s.hi[i] * scale_gain[i] + scale_offset[i];
+      if (s.hi(i) > limit) s.hi(i) = limit;
+      if (s.lo(i) > s.hi(i)) s.lo(i) = s.hi(i);  // the safety limit wins
+      s.beyond[i] = !(u(i) >= s.lo(i)) ? -1 : (u(i) > s.hi(i) ? 1 : 0);
+      s.best->x(i) = clamp_box(u(i), s.lo(i), s.hi(i)) * scale_gain[i] + scale_offset[i];
+      s.x_lo(i) = s.lo(i) * scale_gain[i] + scale_offset[i];
+      s.x_hi(i) = s.hi(i) * scale_gain[i] + scale_offset[i];
     }
-    poly.monomials(s.best->x, s.best->m);
-    s.best->cost = poly.residual(s.best->m, target_mm, s.best->r);
-    s.iterate(target_mm, t.refine_iterations);
-    const float judged = judged_cost(t, basis_, *s.best, cluster, target_mm);
+    s.poly.monomials(s.best->x, s.best->m);
+    s.best->cost = s.poly.residual(s.best->m, target, s.best->r);
+    s.iterate(target, t.refine_iterations);
+    const float judged = judged_cost(t, basis_, *s.best, cluster, target, owner);
     if (chosen == nullptr || judged < chosen_cost) {
       chosen = &s;
       chosen_cost = judged;
@@ -488,68 +475,56 @@ InverseResult Model::inverse(const float target_mm[3], const uint8_t* max_digit)
   // 4: digits from the chosen continuous solution.
   Refinement& r = *chosen;
   r.ensure_jacobian();
-  const Point* solution = r.best;
-  const uint8_t best_cluster = r.cluster;
-  const float* lo = r.lo;
-  const float* hi = r.hi;
-  const float* x_lo = r.x_lo;
-  const float* x_hi = r.x_hi;
-  const int8_t* best_beyond = r.beyond;
-  float (*jac)[kMaxChannels] = r.jac;
-  float* g = r.g;
+  const Point& solution = *r.best;
 
   InverseResult result;
-  result.cluster = best_cluster;
-  gradient(jac, solution->r, n, g);
-  float choice_delta[2][kMaxChannels];  // x(digit) - x, for the floor and the ceiling digit
-  float digit[2][kMaxChannels];
+  result.cluster = r.cluster;
+  const VecN g = r.jac.transpose().lazyProduct(solution.r);
+  VecN choice_delta[2] = {VecN(n), VecN(n)};  // x(digit) - x, for the floor and the ceiling digit
+  VecN digit[2] = {VecN(n), VecN(n)};
   for (uint8_t a = 0; a < n; ++a) {
     // A bound limited the inverse when the solution sits on it and the cost or the start
     // pointed beyond it.
-    if ((solution->x[a] <= x_lo[a] && (g[a] > 0.0f || best_beyond[a] < 0)) ||
-        (solution->x[a] >= x_hi[a] && (g[a] < 0.0f || best_beyond[a] > 0))) {
+    if ((solution.x(a) <= r.x_lo(a) && (g(a) > 0.0f || r.beyond[a] < 0)) ||
+        (solution.x(a) >= r.x_hi(a) && (g(a) < 0.0f || r.beyond[a] > 0))) {
       result.clamped = true;
     }
-    const float u = solution->x[a] * unscale_gain[a] + unscale_offset[a];
-    float digit_lo = std::ceil(lo[a]);
-    const float digit_hi = std::floor(hi[a]);
+    const float u = solution.x(a) * unscale_gain[a] + unscale_offset[a];
+    float digit_lo = std::ceil(r.lo(a));
+    const float digit_hi = std::floor(r.hi(a));
     if (digit_lo > digit_hi) digit_lo = digit_hi;
     if (quantizes()) {
-      digit[0][a] = clamp_box(std::floor(u), digit_lo, digit_hi);
-      digit[1][a] = clamp_box(std::ceil(u), digit_lo, digit_hi);
+      digit[0](a) = clamp_box(std::floor(u), digit_lo, digit_hi);
+      digit[1](a) = clamp_box(std::ceil(u), digit_lo, digit_hi);
     } else {
-      digit[0][a] = digit[1][a] = round_half_away(clamp_box(u, digit_lo, digit_hi));
+      digit[0](a) = digit[1](a) = round_half_away(clamp_box(u, digit_lo, digit_hi));
     }
     for (int side = 0; side < 2; ++side) {
-      choice_delta[side][a] = (digit[side][a] * scale_gain[a] + scale_offset[a]) - solution->x[a];
+      choice_delta[side](a) = (digit[side](a) * scale_gain[a] + scale_offset[a]) - solution.x(a);
     }
   }
+  // Each neighbour scored on the polynomial linearised at the solution: r + J (x(digits) - x).
   const uint32_t combinations = quantizes() ? (1u << n) : 1u;
   uint32_t best_combination = 0;
   float best_cost = INFINITY;
+  VecN delta(n);
   for (uint32_t combination = 0; combination < combinations; ++combination) {
     bool duplicate = false;
     for (uint8_t a = 0; a < n; ++a) {
-      if (((combination >> a) & 1u) && digit[1][a] == digit[0][a]) duplicate = true;
+      const uint32_t side = (combination >> a) & 1u;
+      if (side && digit[1](a) == digit[0](a)) duplicate = true;
+      delta(a) = choice_delta[side](a);
     }
     if (duplicate) continue;  // the same digits as a combination already scored
-    float r[3];
-    for (int j = 0; j < 3; ++j) {
-      float acc = solution->r[j];
-      for (uint8_t a = 0; a < n; ++a) acc = acc + jac[j][a] * choice_delta[(combination >> a) & 1u][a];
-      r[j] = acc;
-    }
-    float cost = r[0] * r[0];
-    cost = cost + r[1] * r[1];
-    cost = cost + r[2] * r[2];
-    cost = orderable(cost);
+    const Vec3 linearised = solution.r + r.jac.lazyProduct(delta);
+    const float cost = squared_error(linearised);
     if (combination == 0 || cost < best_cost) {
       best_cost = cost;
       best_combination = combination;
     }
   }
   for (uint8_t a = 0; a < n; ++a) {
-    result.digits[a] = static_cast<uint8_t>(digit[(best_combination >> a) & 1u][a]);
+    result.digits[a] = static_cast<uint8_t>(digit[(best_combination >> a) & 1u](a));
   }
   result.predicted_error_mm = std::sqrt(best_cost);
   return result;

@@ -100,6 +100,10 @@ class F32Array {
     return value;
   }
   F32Array operator+(size_t offset) const { return F32Array(bytes_ + 4 * offset); }
+  // count values from `first` into out (an Eigen matrix's storage, say).
+  void copy_to(float* out, size_t first, size_t count) const {
+    __builtin_memcpy(out, bytes_ + 4 * first, 4 * count);
+  }
   explicit operator bool() const { return bytes_ != nullptr; }
 
  private:
