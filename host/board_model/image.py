@@ -2,21 +2,34 @@
 
 Layout (little-endian, sections 4-byte aligned; `rig/model_image.hpp` is the other half):
 
-    header (64 B)  magic "RGM1" | crc32 of bytes 8.. | length | version 3 | header size 64
+    header (64 B)  magic "RGM1" | crc32 of bytes 8.. | length | version 4 | header size 64
                    | model id (16 B) | channels | refine order | clusters | internal nodes
                    | candidates per leaf | refine iterations | flags (1 quantize, 2 select min)
-                   | 0 | term count | zeros
+                   | tip exponent E | term count | anchors A | gain exponent G | zeros
     nodes          internal x {int32 threshold key, u16 feature<<14 | left, u16 right}
     leaves         leaves x candidates cluster numbers (0xFF pads), zero-padded to 4 bytes
     gain           K x N x 3 f32   A = W^+ of the cluster's order-1 fit (eq. 2.37), digits per mm
     offset         K x 3 f32       omega, mm
     lower, upper   K x N f32       the cluster's trained input range, digits
-    scaling        4 x N f32       x = u g + o and u = x ug + uo     (refine order >= 1 only)
+    and with refine order >= 1 only:
+    scaling        4 x N f32       x = u g + o and u = x ug + uo; every cluster's range maps into
+                                   [-1.5, 1.5]
     centroids      K x N i16       the k-means centroids in scaled inputs x, times 4096, zero-padded
-                                   to 4 bytes (idem)
-    weights        K x T x 3 f32   the refinement polynomial, coefficients folded in (idem): the
-                                   model's forward polynomial (order <= 3); above order 3 the
+                                   to 4 bytes
+    exponents      K u8            cluster k's weights are integers times 2^-e_k mm (zero-padded)
+    weights        K x T x 3 i32   the refinement polynomial, coefficients folded in, |w| < 2^24:
+                                   the model's forward polynomial (order <= 3); above order 3 the
                                    inverse polynomial if its order is <= 3
+    anchor starts  (K + 1) u16     cluster k's anchors are start[k] .. start[k+1] - 1 (padded)
+    anchor steps   K x N f32       half the spacing of cluster k's anchor grid, digits
+    anchors        A records       N u8 digits (zero-padded to even), 3 i16 tip (x 2^-E mm), N x 3
+                                   i16 local inverse (x 2^-G digits per mm), padded to 4 bytes
+
+Anchors: a grid of whole digits over each cluster's trained range, at most ANCHOR_SPACING digits
+apart (fewer points when the model would exceed MAX_ANCHORS, MAX_CLUSTER_ANCHORS or the image
+capacity; none when even the corners would), each with the refinement polynomial's tip there and
+the pseudoinverse of its Jacobian there. Where a candidate's order-1 inverse leaves its box the
+board starts from its nearest anchor's Newton estimate instead (rig/model.hpp).
 
 The tree's thresholds become the order-preserving int32 keys of the largest float32 not above
 scikit-learn's float64 threshold: for every float32 x, x <= t64 exactly when key(x) <= key(t32),
@@ -30,18 +43,28 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from host.learn.basis import coefficients, n_terms
+from host.learn.basis import MonomialBasis, coefficients, n_terms
 
 MAGIC = 0x314D4752  # "RGM1"
-FORMAT_VERSION = 3  # 2: centroids; 3: the weights are the forward polynomial
+FORMAT_VERSION = 4  # 2: centroids; 3: the weights are the forward polynomial; 4: fixed point, anchors
 HEADER_SIZE = 64
 FLAG_QUANTIZE = 0x01
 FLAG_SELECT_MIN = 0x02
 NO_CANDIDATE = 0xFF
 CENTROID_SCALE = 4096  # fixed-point centroids (rig::kCentroidScale)
+MONOMIAL_SHIFT = 28   # scaled inputs and monomials in Q28 (rig::kMonomialShift)
+MAX_SCALED_INPUT = 1.5  # rig::kMaxScaledInput
+WEIGHT_LIMIT = 1 << 24  # |fixed-point weight| < this (rig::kWeightLimit)
+MAX_WEIGHT_EXPONENT = 60
+MAX_ANCHOR_EXPONENT = 14
+ANCHOR_SPACING = 12.0     # digits between neighbouring anchors, at most (grids cost more)
+ANCHOR_SPACINGS = (12.0, 16.0, 24.0, 32.0, 48.0, 64.0, 96.0, 128.0, 256.0)  # tried in turn
+MAX_ANCHORS = 4096
+MAX_CLUSTER_ANCHORS = 1024  # rig::kMaxClusterAnchors: bounds the board's nearest-anchor search
+MAX_LOCAL_GAIN = 64.0     # digits per mm: a steeper local inverse is clipped (its step is held anyway)
 LEFT_IS_NEXT = 0x3FFF
 RIGHT_LEAF = 0x8000
-_HEADER = struct.Struct("<IIIHH16sBBHHBBBBH20x")
+_HEADER = struct.Struct("<IIIHH16sBBHHBBBBHHB17x")
 assert _HEADER.size == HEADER_SIZE
 NODE_DTYPE = np.dtype([("key", "<i4"), ("left_feature", "<u2"), ("right", "<u2")])
 
@@ -84,8 +107,27 @@ class ModelImage:
     upper: np.ndarray            # float32 (K, N)
     scaling: np.ndarray | None   # float32 (4, N): gain, offset, unscale gain, unscale offset
     centroids: np.ndarray | None  # int16 (K, N), scaled inputs x CENTROID_SCALE
-    weights: np.ndarray | None   # float32 (K, T, 3)
+    weight_exponents: np.ndarray | None  # uint8 (K,)
+    weights: np.ndarray | None   # int32 (K, T, 3): times 2^-exponent mm
+    anchor_starts: np.ndarray | None  # uint16 (K + 1,)
+    anchor_steps: np.ndarray | None   # float32 (K, N), digits
+    anchor_digits: np.ndarray | None  # uint8 (A, N)
+    anchor_tips: np.ndarray | None    # int16 (A, 3): times 2^-tip_exponent mm
+    anchor_gains: np.ndarray | None   # int16 (A, N, 3): times 2^-gain_exponent digits per mm
+    tip_exponent: int = 0
+    gain_exponent: int = 0
     notes: list[str] = field(default_factory=list)
+
+    @property
+    def weights_mm(self) -> np.ndarray | None:
+        """The refinement polynomial's weights in mm (K, T, 3), float64."""
+        if self.weights is None:
+            return None
+        return self.weights * np.ldexp(1.0, -self.weight_exponents.astype(int))[:, None, None]
+
+    @property
+    def anchor_count(self) -> int:
+        return 0 if self.anchor_digits is None else len(self.anchor_digits)
 
     @property
     def internal_count(self) -> int:
@@ -112,8 +154,15 @@ class ModelImage:
         if self.weights is not None:
             sizes["scaling"] = self.scaling.nbytes
             sizes["centroids"] = _aligned4(self.centroids.nbytes)
-            sizes["refinement polynomial"] = self.weights.nbytes
+            sizes["refinement polynomial"] = _aligned4(self.clusters) + self.weights.nbytes
+            sizes["anchors"] = (_aligned4(self.anchor_starts.nbytes) + self.anchor_steps.nbytes
+                                + _aligned4(self.anchor_count * anchor_record_size(self.channels)))
         return sizes
+
+
+def anchor_record_size(channels: int) -> int:
+    """Bytes of one anchor record (rig::ModelTables::anchor_record_size_for)."""
+    return ((channels + 1) & ~1) + 6 + 6 * channels
 
 
 def _aligned4(n: int) -> int:
@@ -241,33 +290,47 @@ def build_image(estimator, model_id, limits: BoardLimits = BoardLimits()) -> Mod
 
     flags = (FLAG_QUANTIZE if quantize and refine_order else 0) | (
         FLAG_SELECT_MIN if select_min and refine_order else 0)
-    scaling = centroids = weights = None
-    terms = 0
+    for name, array in (("gain", gain), ("offset", offset)):
+        if not np.all(np.isfinite(array)):
+            raise ExportError(f"the model's {name} holds non-finite values in float32")
+    body = [nodes.tobytes(), leaves.tobytes() + bytes(_aligned4(leaves.size) - leaves.size),
+            gain.tobytes(), offset.tobytes(), lower.astype("<f4").tobytes(),
+            upper.astype("<f4").tobytes()]
+    terms, tip_exponent, gain_exponent, anchor_total = 0, 0, 0, 0
     if refine_order:
         scale = estimator.scaling_
         span = scale.input_max - scale.input_min
         centre = 0.5 * (scale.input_max + scale.input_min)
         scaling = np.array([scale.gain, scale.offset, 0.5 * span, centre], dtype=np.float32)
+        if not np.all(np.isfinite(scaling)):
+            raise ExportError("the model's input scaling holds non-finite values in float32")
+        _check_scaled_ranges(scaling, lower, upper)
         centroids = np.round(np.clip(estimator.centroids_, -8, 8) * CENTROID_SCALE).astype("<i2")
+        basis = MonomialBasis(n_inputs, refine_order)
+        polynomials = [np.asarray(c.forward_weights if polynomial == "forward" else c.inverse_weights,
+                                  dtype=float) for c in clusters]
         folded = coefficients(n_inputs, refine_order)[:, None]
-        weights = np.array([(c.forward_weights if polynomial == "forward" else c.inverse_weights)
-                            * folded for c in clusters], dtype=np.float32)
+        exponents, weights = _fixed_point_weights([w * folded for w in polynomials])
         terms = n_terms(n_inputs, refine_order)
-    for name, array in (("gain", gain), ("offset", offset), ("scaling", scaling),
-                        ("centroids", centroids), ("weights", weights)):
-        if array is not None and not np.all(np.isfinite(array)):
-            raise ExportError(f"the model's {name} holds non-finite values in float32")
-
-    header_fields = [MAGIC, 0, 0, FORMAT_VERSION, HEADER_SIZE, model_id, n_inputs, refine_order,
-                     n_clusters, len(nodes), n_candidates, iterations if refine_order else 0,
-                     flags, 0, terms]
-    body = [nodes.tobytes(), leaves.tobytes() + bytes(_aligned4(leaves.size) - leaves.size),
-            gain.tobytes(), offset.tobytes(), lower.astype("<f4").tobytes(),
-            upper.astype("<f4").tobytes()]
-    if refine_order:
         body += [scaling.astype("<f4").tobytes(),
                  centroids.tobytes() + bytes(_aligned4(centroids.nbytes) - centroids.nbytes),
-                 weights.astype("<f4").tobytes()]
+                 exponents.tobytes() + bytes(_aligned4(n_clusters) - n_clusters),
+                 weights.astype("<i4").tobytes()]
+        # anchors only where iterations follow: an order-1 polynomial's inverse is the
+        # pseudoinverse itself, clamped (as the host's inverse does)
+        budget = limits.capacity - HEADER_SIZE - sum(len(part) for part in body)
+        anchors = (_anchors(basis, polynomials, scale, lower, upper, budget) if refine_order > 1
+                   else _Anchors.none(n_clusters, n_inputs))
+        tip_exponent, gain_exponent, anchor_total = anchors.tip_exponent, anchors.gain_exponent, \
+            len(anchors.digits)
+        body += [anchors.starts.astype("<u2").tobytes()
+                 + bytes(_aligned4(anchors.starts.nbytes) - anchors.starts.nbytes),
+                 anchors.steps.astype("<f4").tobytes(), anchors.records()]
+    if refine_order == 1:
+        iterations = 0
+    header_fields = [MAGIC, 0, 0, FORMAT_VERSION, HEADER_SIZE, model_id, n_inputs, refine_order,
+                     n_clusters, len(nodes), n_candidates, iterations if refine_order else 0,
+                     flags, tip_exponent, terms, anchor_total, gain_exponent]
     length = HEADER_SIZE + sum(len(part) for part in body)
     if length > limits.capacity:
         raise ExportError(f"the model image is {length} bytes; the board holds at most "
@@ -282,6 +345,111 @@ def build_image(estimator, model_id, limits: BoardLimits = BoardLimits()) -> Mod
     return image
 
 
+def _check_scaled_ranges(scaling, lower, upper):
+    """Every cluster's range, scaled in float32 as the board scales it, inside +-1.5 (the integer
+    polynomial's range): always so for the host's own scaling, which maps the trained range onto
+    [-1, 1]."""
+    g, o = scaling[0], scaling[1]
+    low = lower.astype(np.float32) * g + o
+    high = upper.astype(np.float32) * g + o
+    if not (np.all(low >= -MAX_SCALED_INPUT) and np.all(high <= MAX_SCALED_INPUT)):
+        raise ExportError("the model's input scaling maps a cluster's range outside "
+                          f"[-{MAX_SCALED_INPUT}, {MAX_SCALED_INPUT}], which the board's "
+                          "fixed-point polynomial does not hold")
+
+
+def _fixed_point_weights(folded):
+    """(exponents (K,) uint8, weights (K, T, 3) int32): w ~ integer x 2^-e, |integer| < 2^24."""
+    exponents = np.empty(len(folded), dtype=np.uint8)
+    weights = np.empty((len(folded),) + folded[0].shape, dtype=np.int32)
+    for k, w in enumerate(folded):
+        if not np.all(np.isfinite(w)):
+            raise ExportError("the model's weights hold non-finite values")
+        largest = float(np.abs(w).max())
+        e = MAX_WEIGHT_EXPONENT if largest == 0 else int(np.floor(np.log2((WEIGHT_LIMIT - 1) / largest)))
+        if e < 0:
+            raise ExportError(f"cluster {k}'s polynomial has a weight of {largest:g} mm; the "
+                              f"board's fixed-point weights hold less than {WEIGHT_LIMIT:g} mm")
+        e = min(e, MAX_WEIGHT_EXPONENT)
+        exponents[k] = e
+        weights[k] = np.round(np.ldexp(w, e)).astype(np.int32)
+    return exponents, weights
+
+
+@dataclass
+class _Anchors:
+    starts: np.ndarray   # (K + 1,) uint16
+    steps: np.ndarray    # (K, N) float32
+    digits: np.ndarray   # (A, N) uint8
+    tips: np.ndarray     # (A, 3) int16
+    gains: np.ndarray    # (A, N, 3) int16
+    tip_exponent: int = 0
+    gain_exponent: int = 0
+    spacing: float = 0.0
+
+    @classmethod
+    def none(cls, clusters: int, channels: int) -> "_Anchors":
+        return cls(np.zeros(clusters + 1, np.uint16), np.zeros((clusters, channels), np.float32),
+                   np.zeros((0, channels), np.uint8), np.zeros((0, 3), np.int16),
+                   np.zeros((0, channels, 3), np.int16))
+
+    def records(self) -> bytes:
+        count, channels = self.digits.shape
+        size = anchor_record_size(channels)
+        out = np.zeros((count, size), dtype=np.uint8)
+        out[:, :channels] = self.digits
+        tip_at = (channels + 1) & ~1
+        out[:, tip_at:tip_at + 6] = self.tips.astype("<i2").view(np.uint8).reshape(count, 6)
+        out[:, tip_at + 6:] = self.gains.astype("<i2").view(np.uint8).reshape(count, 6 * channels)
+        data = out.tobytes()
+        return data + bytes(_aligned4(len(data)) - len(data))
+
+
+def _grid(low, high, spacing):
+    """Whole-digit points of [low, high] per channel, at most `spacing` apart, ends included."""
+    axes = []
+    for lo, hi in zip(low, high):
+        count = 1 if hi <= lo else max(2, int(np.ceil((hi - lo) / spacing)) + 1)
+        axes.append(np.unique(np.round(np.linspace(lo, hi, count))))
+    return axes
+
+
+def _anchors(basis, polynomials, scale, lower, upper, budget_bytes) -> _Anchors:
+    """Each cluster's anchor grid (see the module doc), as dense as the limits allow."""
+    clusters, channels = lower.shape
+    low, high = np.ceil(lower), np.floor(upper)
+    for spacing in ANCHOR_SPACINGS:
+        grids = [_grid(low[k], high[k], spacing) for k in range(clusters)]
+        sizes = [int(np.prod([len(a) for a in axes])) for axes in grids]
+        total = sum(sizes)
+        fits = (_aligned4(total * anchor_record_size(channels)) + _aligned4(2 * (clusters + 1))
+                + 4 * clusters * channels <= budget_bytes)
+        if total <= MAX_ANCHORS and max(sizes) <= MAX_CLUSTER_ANCHORS and fits:
+            break
+    else:
+        return _Anchors.none(clusters, channels)
+    digits, tips, gains, steps = [], [], [], np.zeros((clusters, channels))
+    for k, axes in enumerate(grids):
+        points = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, channels)
+        values, basis_jacobian = basis.jacobian(scale.scale(points))
+        weights = polynomials[k]
+        jacobian = np.einsum("ati,tj->aji", basis_jacobian, weights) * scale.gain  # (A, 3, N) per digit
+        digits.append(points)
+        tips.append(values @ weights)
+        gains.append(np.clip(np.linalg.pinv(jacobian), -MAX_LOCAL_GAIN, MAX_LOCAL_GAIN))
+        steps[k] = [0.0 if len(a) < 2 else 0.5 * (a[-1] - a[0]) / (len(a) - 1) for a in axes]
+    digits, tips, gains = np.vstack(digits), np.vstack(tips), np.vstack(gains)
+    largest_tip = max(float(np.abs(tips).max()), 1e-30)
+    tip_exponent = int(np.clip(np.floor(np.log2(32767 / largest_tip)), 0, MAX_ANCHOR_EXPONENT))
+    largest_gain = max(float(np.abs(gains).max()), 1e-30)
+    gain_exponent = int(np.clip(np.floor(np.log2(32767 / largest_gain)), 0, MAX_ANCHOR_EXPONENT))
+    quantize = lambda v, e: np.clip(np.round(np.ldexp(v, e)), -32767, 32767).astype(np.int16)  # noqa: E731
+    starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.uint16)
+    return _Anchors(starts, steps.astype(np.float32), digits.astype(np.uint8),
+                    quantize(tips, tip_exponent), quantize(gains, gain_exponent), tip_exponent,
+                    gain_exponent, spacing)
+
+
 def _notes(estimator, image: ModelImage, limits: BoardLimits) -> list[str]:
     """What the board will evaluate, and what of the host model it leaves out."""
     n = image.channels
@@ -293,9 +461,18 @@ def _notes(estimator, image: ModelImage, limits: BoardLimits) -> list[str]:
     if image.refine_order:
         which = ("forward polynomial (the host's fk, eq. 2.30)" if image.refine_order == order else
                  "inverse polynomial (ik_order, eq. 2.36)")
-        notes.append(f"  refined ({image.refine_iterations} Levenberg-Marquardt iterations) on its "
-                     f"order-{image.refine_order} {which}, judged by the polynomial of the cluster "
-                     "it lands in")
+        if image.refine_order == 1:
+            notes.append(f"  on its order-1 {which}: the order-1 inverse is that polynomial's "
+                         "own, clamped to the box as the host's inverse does (no iterations), "
+                         "judged by the polynomial of the cluster it lands in")
+        else:
+            anchors = (f"{image.anchor_count} anchors" if image.anchor_count else
+                       "no anchors (the grids do not fit the board's limits)")
+            notes.append(f"  where that leaves the cluster's box, at its nearest anchor's Newton "
+                         f"estimate ({anchors})")
+            notes.append(f"  refined ({image.refine_iterations} Levenberg-Marquardt iterations) on "
+                         f"its order-{image.refine_order} {which}, judged by the polynomial of the "
+                         "cluster it lands in")
         if image.quantize and n <= limits.quantize_channels:
             notes.append(f"  digits: the best of the {2 ** n} floor/ceil neighbours")
         else:
@@ -322,7 +499,8 @@ def read_image(data: bytes) -> ModelImage:
     if len(data) < HEADER_SIZE:
         raise ExportError(f"a model image has at least {HEADER_SIZE} bytes, got {len(data)}")
     (magic, crc, length, version, header_size, model_id, channels, order, clusters, internal,
-     candidates, iterations, flags, _, terms) = _HEADER.unpack_from(data)
+     candidates, iterations, flags, tip_exponent, terms, anchor_total, gain_exponent) = \
+        _HEADER.unpack_from(data)
     if magic != MAGIC or version != FORMAT_VERSION or header_size != HEADER_SIZE:
         raise ExportError(f"not a model image of format version {FORMAT_VERSION} (bad magic, "
                           "version or header)")
@@ -337,23 +515,43 @@ def read_image(data: bytes) -> ModelImage:
         offset += array.nbytes
         return array
 
+    def align():
+        nonlocal offset
+        offset = _aligned4(offset)
+
     nodes = take(NODE_DTYPE, (internal,))
     leaves = take(np.uint8, (internal + 1, candidates))
-    offset = _aligned4(offset)
+    align()
     gain = take("<f4", (clusters, channels, 3))
     centre = take("<f4", (clusters, 3))
     lower = take("<f4", (clusters, channels))
     upper = take("<f4", (clusters, channels))
-    scaling = centroids = weights = None
+    scaling = centroids = exponents = weights = starts = steps = None
+    anchor_digits = anchor_tips = anchor_gains = None
     if order:
         scaling = take("<f4", (4, channels))
         centroids = take("<i2", (clusters, channels))
-        offset = _aligned4(offset)
-        weights = take("<f4", (clusters, terms, 3))
+        align()
+        exponents = take(np.uint8, (clusters,))
+        align()
+        weights = take("<i4", (clusters, terms, 3))
+        starts = take("<u2", (clusters + 1,))
+        align()
+        steps = take("<f4", (clusters, channels))
+        size = anchor_record_size(channels)
+        records = take(np.uint8, (anchor_total, size))
+        align()
+        tip_at = (channels + 1) & ~1
+        anchor_digits = records[:, :channels].copy()
+        anchor_tips = records[:, tip_at:tip_at + 6].copy().view("<i2").reshape(anchor_total, 3)
+        anchor_gains = records[:, tip_at + 6:].copy().view("<i2").reshape(anchor_total, channels, 3)
     if offset != length:
         raise ExportError(f"model image sections end at byte {offset}, the header says {length}")
     return ModelImage(data=data, model_id=model_id, channels=channels, refine_order=order,
                       clusters=clusters, candidates=candidates, refine_iterations=iterations,
                       flags=flags, nodes=nodes, leaves=leaves, gain=gain, offset=centre,
                       lower=lower, upper=upper, scaling=scaling, centroids=centroids,
-                      weights=weights)
+                      weight_exponents=exponents, weights=weights, anchor_starts=starts,
+                      anchor_steps=steps, anchor_digits=anchor_digits, anchor_tips=anchor_tips,
+                      anchor_gains=anchor_gains, tip_exponent=tip_exponent,
+                      gain_exponent=gain_exponent)

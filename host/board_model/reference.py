@@ -8,13 +8,16 @@ and like x86 SSE, and neither fuses a multiply-add), so the digits agree bit for
 change the other; the agreement tests (`tests/rig/test_model_path.py`,
 `tests/rig/test_board_grid_bit_exact.py`) run both on 10,000 targets per model.
 
-Eigen's order, with EIGEN_DONT_VECTORIZE (scalar code on x86 and the Cortex-M3 alike):
+The polynomial (monomials, tip, Jacobian) is integer arithmetic on the image's fixed-point
+weights, exact in int64 whatever the order, rounded to float32 once per coordinate; the
+nearest-anchor search is integer too. Everything else follows Eigen's order, with
+EIGEN_DONT_VECTORIZE (scalar code on x86 and the Cortex-M3 alike):
 
 * a coefficient-based product (`lazyProduct`) over an inner size fixed at 3 (J^T r, J^T J, the
-  order-1 inverse A (s - omega), |r|^2) adds pairwise, e0 + (e1 + e2): Eigen unrolls a fixed-size
-  sum by halves (`_sum3`);
-* over an inner size known at run time (the polynomial's terms, J delta) it adds in index order
-  from the first product (`_sum_in_order`);
+  order-1 inverse A (s - omega), an anchor's Newton step, |r|^2) adds pairwise, e0 + (e1 + e2):
+  Eigen unrolls a fixed-size sum by halves (`_sum3`);
+* over an inner size known at run time (J delta) it adds in index order from the first product
+  (`_sum_in_order`);
 * `Eigen::LDLT<Matrix<float, Dynamic, Dynamic, 0, 8, 8>, Lower>` pivots, factors and solves as
   `_solve_ldlt` spells out: with maximum sizes of 8 Eigen counts its inner products as large, so
   the update of a column below the diagonal goes through its matrix-vector kernel (each sum from
@@ -27,7 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from host.board_model.image import CENTROID_SCALE, NO_CANDIDATE, ModelImage, float_order_key
+from host.board_model.image import (CENTROID_SCALE, MONOMIAL_SHIFT, NO_CANDIDATE, ModelImage,
+                                    float_order_key)
 from host.learn.basis import exponents
 
 F32 = np.float32
@@ -183,33 +187,38 @@ class BoardReference:
                            np.full(len(targets), np.nan, dtype=F32))
 
     def _monomials(self, x):
+        """Q28 monomials (int64 holding int32 values) of scaled inputs x, as
+        rig::Polynomial::monomials: x * 2^28 truncated, each product shifted back (floor)."""
         b = self.basis
-        m = np.empty((x.shape[0], b.terms), dtype=F32)
-        m[:, 0] = F32(1.0)
+        fixed = (x * F32(1 << MONOMIAL_SHIFT)).astype(np.int64)
+        m = np.empty((x.shape[0], b.terms), dtype=np.int64)
+        m[:, 0] = 1 << MONOMIAL_SHIFT
         for t in range(1, b.terms):
-            m[:, t] = m[:, b.parent[t]] * x[:, b.var[t]]
+            m[:, t] = (m[:, b.parent[t]] * fixed[:, b.var[t]]) >> MONOMIAL_SHIFT
         return m
 
-    def _residual(self, weights, m, targets):
-        r = np.empty((len(m), 3), dtype=F32)
-        for j in range(3):
-            y = weights[:, 0, j] * m[:, 0]
-            for t in range(1, self.basis.terms):
-                y = y + weights[:, t, j] * m[:, t]
-            r[:, j] = y - targets[:, j]
+    def _polynomial(self, clusters):
+        """(weights (rows, T, 3) int64, scale (rows,) float32) of each row's cluster."""
+        im = self.image
+        scale = np.ldexp(np.float32(1), -(im.weight_exponents[clusters].astype(np.int64)
+                                          + MONOMIAL_SHIFT)).astype(F32)
+        return im.weights[clusters].astype(np.int64), scale
+
+    def _residual(self, weights, scale, m, targets):
+        """r = f(x) - s: the integer sums (exact) rounded to float32 once, scaled, minus s."""
+        sums = np.einsum("rtj,rt->rj", weights, m)
+        r = sums.astype(F32) * scale[:, None] - targets
         return r, self._squared_error(r)
 
     @staticmethod
     def _squared_error(r):
         return _orderable(_sum3(r[:, 0] * r[:, 0], r[:, 1] * r[:, 1], r[:, 2] * r[:, 2]))
 
-    def _jacobian(self, weights, m):
-        jac = np.zeros((len(m), 3, self.n), dtype=F32)
+    def _jacobian(self, weights, scale, m):
+        sums = np.zeros((len(m), 3, self.n), dtype=np.int64)
         for term, var, lowered, power in self.basis.derivatives:
-            dm = m[:, lowered] if power == 1 else F32(power) * m[:, lowered]
-            for j in range(3):
-                jac[:, j, var] = jac[:, j, var] + weights[:, term, j] * dm
-        return jac
+            sums[:, :, var] += weights[:, term, :] * (m[:, lowered] * power)[:, None]
+        return sums.astype(F32) * scale[:, None, None]
 
     @staticmethod
     def _gradient(jac, r):
@@ -318,25 +327,70 @@ class BoardReference:
             b[rows, k], b[rows, j] = c, a
         return b.astype(F32), ok
 
+    def _nearest_anchor(self, clusters, targets):
+        """nearest_anchor of model.cpp for each row: the anchor of its cluster whose int16 tip
+        is nearest the target (clamped, times 2^E, truncated), the first on a tie; -1 where the
+        cluster has none."""
+        im = self.image
+        fixed = _clamp_box(targets * F32(2.0 ** im.tip_exponent), F32(-1048576.0),
+                           F32(1048576.0)).astype(np.int64)
+        tips = im.anchor_tips.astype(np.int64)
+        nearest = np.full(len(targets), -1, dtype=np.int64)
+        for k in np.unique(clusters):
+            first, end = int(im.anchor_starts[k]), int(im.anchor_starts[k + 1])
+            if first == end:
+                continue
+            rows = np.flatnonzero(clusters == k)
+            for chunk in np.array_split(rows, max(1, len(rows) * (end - first) // 2_000_000 + 1)):
+                d = fixed[chunk, None, :] - tips[None, first:end, :]
+                nearest[chunk] = first + np.argmin((d * d).sum(axis=2), axis=1)
+        return nearest
+
+    def _anchor_start(self, clusters, anchors, targets):
+        """anchor_start of model.cpp: the anchor's digits plus its local inverse times the tip
+        difference, each step held within half the cluster's anchor spacing."""
+        im, n = self.image, self.n
+        difference = targets - im.anchor_tips[anchors].astype(F32) * F32(2.0 ** -im.tip_exponent)
+        gain = im.anchor_gains[anchors].astype(F32) * F32(2.0 ** -im.gain_exponent)
+        u = []
+        for i in range(n):
+            step = _sum3(gain[:, i, 0] * difference[:, 0], gain[:, i, 1] * difference[:, 1],
+                         gain[:, i, 2] * difference[:, 2])
+            half = im.anchor_steps[clusters, i]
+            u.append(im.anchor_digits[anchors, i].astype(F32) + _clamp_box(step, -half, half))
+        return u
+
     def _start(self, cluster, targets, limits):
-        """Each row's search in its cluster, started at the clamped order-1 inverse (as
-        Refinement::start and the candidate loop of model.cpp)."""
+        """Each row's search in its cluster, as Refinement::start and the candidate loop of
+        model.cpp: the order-1 inverse, or where that leaves the box the nearest anchor's Newton
+        estimate, clamped to the box."""
         im, n, rows = self.image, self.n, len(targets)
         sg, so = im.scaling[0], im.scaling[1]
         lo, hi = im.lower[cluster].copy(), im.upper[cluster].copy()
         hi = np.where(hi > limits, limits, hi).astype(F32)
         lo = np.where(lo > hi, hi, lo).astype(F32)
         u = self._order1_start(cluster, targets)
-        x = np.empty((rows, n), dtype=F32)
         beyond = np.zeros((rows, n), dtype=np.int8)
         for i in range(n):
             beyond[:, i] = np.where(~(u[i] >= lo[:, i]), -1, np.where(u[i] > hi[:, i], 1, 0))
+        outside = np.flatnonzero(np.any(beyond != 0, axis=1))
+        if outside.size and im.anchor_count:
+            anchors = self._nearest_anchor(cluster[outside], targets[outside])
+            some = anchors >= 0
+            rows_with, anchors = outside[some], anchors[some]
+            if rows_with.size:
+                start = self._anchor_start(cluster[rows_with], anchors, targets[rows_with])
+                u = [ui.copy() for ui in u]
+                for i in range(n):
+                    u[i][rows_with] = start[i]
+        x = np.empty((rows, n), dtype=F32)
+        for i in range(n):
             x[:, i] = _clamp_box(u[i], lo[:, i], hi[:, i]) * sg[i] + so[i]
-        weights = im.weights[cluster]
+        weights, scale = self._polynomial(cluster)
         m = self._monomials(x)
-        r, cost = self._residual(weights, m, targets)
-        return {"cluster": cluster, "weights": weights, "x": x, "m": m, "r": r, "cost": cost,
-                "jac": self._jacobian(weights, m), "lo": lo, "hi": hi,
+        r, cost = self._residual(weights, scale, m, targets)
+        return {"cluster": cluster, "weights": weights, "scale": scale, "x": x, "m": m, "r": r,
+                "cost": cost, "jac": self._jacobian(weights, scale, m), "lo": lo, "hi": hi,
                 "x_lo": (lo * sg + so).astype(F32), "x_hi": (hi * sg + so).astype(F32),
                 "beyond": beyond, "damping": np.full(rows, INITIAL_DAMPING, dtype=F32),
                 "done": np.zeros(rows, dtype=bool)}
@@ -369,8 +423,8 @@ class BoardReference:
                 step, ok = self._solve_ldlt(system, rhs)
             trial_x = _clamp_box(x + step, x_lo, x_hi)
             trial_m = self._monomials(trial_x)
-            weights = st["weights"][a_rows]
-            trial_r, trial_cost = self._residual(weights, trial_m, targets[a_rows])
+            weights, scale = st["weights"][a_rows], st["scale"][a_rows]
+            trial_r, trial_cost = self._residual(weights, scale, trial_m, targets[a_rows])
             improved = ok & (trial_cost < st["cost"][a_rows])
             worse = a_rows[~improved]
             st["damping"][worse] = st["damping"][worse] * DAMPING_UP
@@ -379,7 +433,7 @@ class BoardReference:
             previous = st["cost"][better].copy()
             st["x"][better], st["m"][better] = trial_x[improved], trial_m[improved]
             st["r"][better], st["cost"][better] = trial_r[improved], trial_cost[improved]
-            st["jac"][better] = self._jacobian(weights[improved], trial_m[improved])
+            st["jac"][better] = self._jacobian(weights[improved], scale[improved], trial_m[improved])
             st["damping"][better] = st["damping"][better] * DAMPING_DOWN
             st["done"][better[previous - st["cost"][better] <= RELATIVE_TOLERANCE * previous]] = True
 
@@ -398,8 +452,8 @@ class BoardReference:
         cost = st["cost"].copy()
         other = owner != st["cluster"]
         if other.any():
-            _, cost[other] = self._residual(self.image.weights[owner[other]], st["m"][other],
-                                            targets[other])
+            weights, scale = self._polynomial(owner[other])
+            _, cost[other] = self._residual(weights, scale, st["m"][other], targets[other])
         return cost
 
     def _inverse_refined(self, targets, limits) -> BoardAnswer:

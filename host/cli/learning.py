@@ -283,8 +283,12 @@ def add_inverse_arguments(p, training):
                    "neighbours under the forward model instead of rounding" + saved, **flag)
     if training:
         p.add_argument("--refine-iterations", type=int_in_range(0, 32), default=2, metavar="K",
-                       help="Levenberg-Marquardt iterations the board runs on its refinement "
-                            "polynomial (default 2)")
+                       help="Levenberg-Marquardt iterations the board runs per candidate on "
+                            "its refinement polynomial of order 2 or 3, each started at the "
+                            "candidate's order-1 inverse or, where that leaves the cluster's "
+                            "range, at its nearest anchor's Newton estimate (an order-1 "
+                            "polynomial needs none: its inverse is the order-1 inverse) "
+                            "(default 2)")
 
 
 

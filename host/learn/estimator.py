@@ -89,9 +89,10 @@ class LocalPolynomialKinematics(BaseEstimator):
         neighbours of the continuous inverse under the forward model, instead of rounding
         (at most MAX_QUANTIZE_COMBINATIONS of them: beyond, only the inputs whose fraction is
         nearest a half vary).
-    refine_iterations : Levenberg-Marquardt iterations the board runs on its refinement
-        polynomial (the host's own inverse iterates to convergence); saved with the model, so
-        the board's configuration is part of the model's id.
+    refine_iterations : Levenberg-Marquardt iterations the board runs per candidate on its
+        refinement polynomial of order 2 or 3 (an order-1 one needs none; the host's own inverse
+        iterates to convergence); saved with the model, so the board's configuration is part of
+        the model's id.
 
     Fitted attributes: n_inputs_ (= n_features_in_), n_points_, ik_order_, k_min_, scaling_
     (InputScaling), centroids_ (K, N, scaled), clusters_ (list of LocalModel), tree_ (FlatTree),

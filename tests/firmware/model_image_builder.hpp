@@ -2,6 +2,7 @@
 // values, the length and the CRC computed, so a test can also break exactly one thing.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <vector>
@@ -22,8 +23,21 @@ struct ImageSpec {
   std::vector<rig::TreeNode> nodes;       // internal nodes
   std::vector<uint8_t> leaves = {0};      // (nodes + 1) x candidates
   std::vector<float> gain, offset, lower, upper;  // K x N x 3, K x 3, K x N, K x N
-  std::vector<float> scaling, weights;    // 4 x N, K x T x 3 (refine order >= 1)
+  std::vector<float> scaling, weights;    // 4 x N, K x T x 3 mm (refine order >= 1)
   std::vector<int16_t> centroids;         // K x N, x kCentroidScale (refine order >= 1)
+  // The image's fixed-point weights are round(weight x 2^exponent); 16 for every cluster unless
+  // given (the tests' weights are far below 2^8 mm).
+  std::vector<uint8_t> weight_exponents;
+  // Anchors (refine order >= 1): none unless given. Each: N digits, tip (mm), N x 3 local gain.
+  struct Anchor {
+    std::vector<uint8_t> digits;
+    float tip[3];
+    std::vector<float> gain;
+  };
+  std::vector<std::vector<Anchor>> anchors;  // per cluster
+  std::vector<float> anchor_steps;           // K x N (zeros unless given)
+  uint8_t tip_exponent = 6;
+  uint8_t gain_exponent = 8;
 };
 
 inline void put16(std::vector<uint8_t>& out, size_t at, uint16_t v) {
@@ -59,9 +73,49 @@ inline std::vector<uint8_t> build_image(const ImageSpec& s) {
   for (const std::vector<float>* part : {&s.gain, &s.offset, &s.lower, &s.upper, &s.scaling}) {
     append(part->data(), part->size() * sizeof(float));
   }
-  append(s.centroids.data(), s.centroids.size() * sizeof(int16_t));
-  while (out.size() % 4) out.push_back(0);
-  append(s.weights.data(), s.weights.size() * sizeof(float));
+  if (s.refine_order > 0) {
+    append(s.centroids.data(), s.centroids.size() * sizeof(int16_t));
+    while (out.size() % 4) out.push_back(0);
+    std::vector<uint8_t> exponents = s.weight_exponents;
+    if (exponents.empty()) exponents.assign(s.clusters, 16);
+    append(exponents.data(), exponents.size());
+    while (out.size() % 4) out.push_back(0);
+    const size_t per_cluster = s.weights.size() / (s.clusters ? s.clusters : 1);
+    for (size_t i = 0; i < s.weights.size(); ++i) {
+      const int32_t fixed =
+          static_cast<int32_t>(std::lround(std::ldexp(double(s.weights[i]), exponents[i / per_cluster])));
+      append(&fixed, sizeof fixed);
+    }
+    uint16_t start = 0;
+    std::vector<uint16_t> starts{0};
+    for (size_t k = 0; k < s.clusters; ++k) {
+      start = static_cast<uint16_t>(start + (k < s.anchors.size() ? s.anchors[k].size() : 0));
+      starts.push_back(start);
+    }
+    append(starts.data(), starts.size() * sizeof(uint16_t));
+    while (out.size() % 4) out.push_back(0);
+    std::vector<float> steps = s.anchor_steps;
+    if (steps.empty()) steps.assign(size_t{s.clusters} * s.channels, 0.0f);
+    append(steps.data(), steps.size() * sizeof(float));
+    for (const auto& cluster : s.anchors) {
+      for (const auto& a : cluster) {
+        append(a.digits.data(), a.digits.size());
+        if (s.channels % 2) out.push_back(0);
+        for (float v : a.tip) {
+          const int16_t fixed = static_cast<int16_t>(std::lround(std::ldexp(double(v), s.tip_exponent)));
+          append(&fixed, sizeof fixed);
+        }
+        for (float v : a.gain) {
+          const int16_t fixed = static_cast<int16_t>(std::lround(std::ldexp(double(v), s.gain_exponent)));
+          append(&fixed, sizeof fixed);
+        }
+      }
+    }
+    while (out.size() % 4) out.push_back(0);
+    out[41] = s.tip_exponent;
+    put16(out, 44, start);
+    out[46] = s.gain_exponent;
+  }
   put32(out, 8, static_cast<uint32_t>(out.size()));
   put32(out, 4, rig::crc32(out.data() + 8, out.size() - 8));
   return out;

@@ -147,8 +147,33 @@ TEST(ModelImage, EveryBrokenFieldIsRefusedWithItsCheck) {
   s.gain[4] = INFINITY;
   EXPECT_EQ(check(build_image(s)), ModelCheck::kCoefficients);
   s = linear_plant(4, 0);
-  s.weights[5] = NAN;
+  s.weights[5] = 256.0f;  // 256 x 2^16 is 2^24: beyond what the integer polynomial sums
   EXPECT_EQ(check(build_image(s)), ModelCheck::kCoefficients);
+  s.weights[5] = 255.9f;
+  EXPECT_EQ(check(build_image(s)), ModelCheck::kOk);
+  s = linear_plant(4, 0);
+  s.weight_exponents = {61};
+  s.weights.assign(s.weights.size(), 0.0f);
+  EXPECT_EQ(check(build_image(s)), ModelCheck::kCoefficients);
+  s = linear_plant(4, 0);
+  s.scaling[0] = 0.03f;  // digit 100 would scale to 2.0, outside the fixed-point range
+  EXPECT_EQ(check(build_image(s)), ModelCheck::kCoefficients);
+  s = linear_plant(4, 0);
+  s.anchors = {{ImageSpec::Anchor{{10, 20, 101}, {0, 0, 0}, std::vector<float>(9, 0.0f)}}};
+  EXPECT_EQ(check(build_image(s)), ModelCheck::kBounds);  // a digit beyond the cluster's range
+  s.anchors[0][0].digits = {10, 20, 100};
+  EXPECT_EQ(check(build_image(s)), ModelCheck::kOk);
+  s.tip_exponent = 15;
+  EXPECT_EQ(check(build_image(s)), ModelCheck::kOptions);
+  s.tip_exponent = 6;
+  s.anchor_steps = {1, -1, 1};
+  EXPECT_EQ(check(build_image(s)), ModelCheck::kCoefficients);
+  s.anchor_steps = {1, 1, 1};
+  auto anchored = build_image(s);
+  EXPECT_EQ(check(anchored), ModelCheck::kOk);
+  anchored[44] = 2;  // the header counts two anchors, the starts one
+  rig_test::reseal(anchored);
+  EXPECT_NE(check(anchored), ModelCheck::kOk);
   s = linear_plant(4, 0);
   s.scaling[1] = -0.02f;  // a decreasing input scaling would turn the box inside out
   const auto bad_scaling = build_image(s);
@@ -238,6 +263,52 @@ TEST(Model, RefinementReachesTheExactInverseOfThePolynomial) {
   EXPECT_EQ(s.digits[0], 48);
   EXPECT_EQ(s.digits[2], 58);
   EXPECT_GT(s.predicted_error_mm, 2.0f);
+}
+
+// The same plant with an order-1 inverse ten times too steep (40 digits/mm: it leaves the box
+// for any target off the tip at u = 0) and one anchor at u = (50, 50, 50), tip 0, whose local
+// inverse is the plant's exact 5 digits/mm. No iterations, so the digits are the start itself.
+ImageSpec anchored_plant(float half_step) {
+  ImageSpec s = linear_plant(0, 0);
+  s.gain = {40, 0, 0, 0, 40, 0, 0, 0, 40};
+  s.anchors = {{ImageSpec::Anchor{{50, 50, 50}, {0, 0, 0}, {5, 0, 0, 0, 5, 0, 0, 0, 5}}}};
+  s.anchor_steps = {half_step, half_step, half_step};
+  return s;
+}
+
+TEST(Model, WhereTheOrder1InverseLeavesTheBoxTheNearestAnchorsNewtonEstimateStarts) {
+  const float target[3] = {2.0f, -3.0f, 4.6f};  // exact: u = 60, 35, 73
+  const auto anchored = build_image(anchored_plant(25));
+  const rig::InverseResult r = Model(rig::ModelImage{anchored.data(), anchored.size()})
+                                   .inverse(target, kLimits255);
+  EXPECT_EQ(r.digits[0], 60);
+  EXPECT_EQ(r.digits[1], 35);
+  EXPECT_EQ(r.digits[2], 73);
+  EXPECT_LT(r.predicted_error_mm, 0.01f);
+  // each channel's Newton step is held within half the anchor spacing
+  const auto near = build_image(anchored_plant(4));
+  const rig::InverseResult held = Model(rig::ModelImage{near.data(), near.size()})
+                                      .inverse(target, kLimits255);
+  EXPECT_EQ(held.digits[0], 54);
+  EXPECT_EQ(held.digits[1], 46);
+  EXPECT_EQ(held.digits[2], 54);
+  // without the anchor the start is the order-1 inverse clamped to the box: 100 on each channel
+  ImageSpec none = anchored_plant(25);
+  none.anchors.clear();
+  const auto plain = build_image(none);
+  const rig::InverseResult clamped = Model(rig::ModelImage{plain.data(), plain.size()})
+                                         .inverse(target, kLimits255);
+  EXPECT_EQ(clamped.digits[0], 100);
+  EXPECT_EQ(clamped.digits[1], 100);
+  EXPECT_TRUE(clamped.clamped);
+  // an order-1 inverse inside the box starts as it is: the anchor is not consulted
+  ImageSpec inside = anchored_plant(25);
+  inside.gain = {4, 0, 0, 0, 4, 0, 0, 0, 4};
+  const auto kept = build_image(inside);
+  const rig::InverseResult order1 = Model(rig::ModelImage{kept.data(), kept.size()})
+                                        .inverse(target, kLimits255);
+  EXPECT_EQ(order1.digits[0], 48);
+  EXPECT_EQ(order1.digits[2], 58);
 }
 
 // Two clusters split along x0 (centroids x0 = -0.5 and +0.5) on one leaf listing both. Cluster

@@ -53,9 +53,19 @@ def test_the_readme_commands_rebuild_the_committed_model(tmp_path, monkeypatch, 
         return bits.view(np.float32).astype(float)
     np.testing.assert_allclose(key_to_float(fresh.nodes["key"]), key_to_float(committed.nodes["key"]),
                                rtol=0, atol=1e-3)
-    for table in ("gain", "offset", "lower", "upper", "scaling", "weights"):
+    for table in ("gain", "offset", "lower", "upper", "scaling", "weights_mm"):
         np.testing.assert_allclose(getattr(fresh, table), getattr(committed, table),
                                    rtol=1e-4, atol=1e-4, err_msg=table)
+    # the anchors: the same grid, tips within 0.02 mm, local inverses within 0.1 % (+ 2 units)
+    assert (fresh.tip_exponent, fresh.gain_exponent) == (committed.tip_exponent, committed.gain_exponent)
+    assert np.array_equal(fresh.anchor_starts, committed.anchor_starts)
+    assert np.array_equal(fresh.anchor_digits, committed.anchor_digits)
+    np.testing.assert_allclose(np.ldexp(fresh.anchor_tips.astype(float), -fresh.tip_exponent),
+                               np.ldexp(committed.anchor_tips.astype(float), -committed.tip_exponent),
+                               rtol=0, atol=0.02, err_msg="anchor tips")
+    np.testing.assert_allclose(fresh.anchor_gains, committed.anchor_gains, rtol=1e-3, atol=2,
+                               err_msg="anchor local inverses")
+    np.testing.assert_array_equal(fresh.anchor_steps, committed.anchor_steps)
 
 
 @pytest.mark.parametrize("target", ["due", "native"])

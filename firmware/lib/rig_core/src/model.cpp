@@ -11,15 +11,19 @@ namespace {
 // at run time), so nothing is allocated. Sums follow Eigen's order, which the host reference
 // mirrors: a coefficient-based product (lazyProduct) over a fixed inner size of 3 adds pairwise,
 // a + (b + c) (Eigen unrolls the sum by halves), over a run-time inner size in index order from
-// the first product; LLT's own products and solves as documented in host.board_model.reference.
+// the first product; LDLT's own products and solves as documented in host.board_model.reference.
+// The polynomial itself is integer arithmetic (rig/model_image.hpp), exact in any order.
 using Eigen::Dynamic;
 using Vec3 = Eigen::Vector3f;
 using VecN = Eigen::Matrix<float, Dynamic, 1, Eigen::ColMajor, kMaxChannels, 1>;
 using MatN = Eigen::Matrix<float, Dynamic, Dynamic, Eigen::ColMajor, kMaxChannels, kMaxChannels>;
 using Jacobian = Eigen::Matrix<float, 3, Dynamic, Eigen::ColMajor, 3, kMaxChannels>;
-using Monomials = Eigen::Matrix<float, Dynamic, 1, Eigen::ColMajor, kMaxTerms, 1>;
-using Weights = Eigen::Matrix<float, Dynamic, 3, Eigen::RowMajor, kMaxTerms, 3>;  // terms x 3
-using Gain = Eigen::Matrix<float, Dynamic, 3, Eigen::RowMajor, kMaxChannels, 3>;  // A: N x 3
+using Monomials = Eigen::Matrix<int32_t, Dynamic, 1, Eigen::ColMajor, kMaxTerms, 1>;  // Q28
+using Weights = Eigen::Matrix<int32_t, Dynamic, 3, Eigen::RowMajor, kMaxTerms, 3>;  // terms x 3
+using Sums = Eigen::Matrix<int64_t, 3, 1>;
+using JacobianSums = Eigen::Matrix<int64_t, 3, Dynamic, Eigen::ColMajor, 3, kMaxChannels>;
+using Gain = Eigen::Matrix<float, Dynamic, 3, Eigen::RowMajor, kMaxChannels, 3>;  // N x 3
+using AnchorGain = Eigen::Matrix<int16_t, Dynamic, 3, Eigen::RowMajor, kMaxChannels, 3>;
 using MaskN = Eigen::Matrix<bool, Dynamic, 1, Eigen::ColMajor, kMaxChannels, 1>;
 
 constexpr float kInitialDamping = 1e-3f;
@@ -32,7 +36,7 @@ constexpr float kDiagonalFloor = 1e-6f;   // keeps the damped system positive de
 // polishing further changes no digit.
 constexpr float kRelativeTolerance = 1e-3f;
 constexpr float kSmallCost = 1e-4f;  // mm^2
-constexpr float kPowers[kMaxRefineOrder + 1] = {0.0f, 1.0f, 2.0f, 3.0f};  // no int-to-float call
+constexpr float kMonomialOne = float(int32_t{1} << kMonomialShift);  // 1.0 in Q28, exactly
 
 // NaN (a polynomial overflowing on a far target) sorts last, so every comparison is total.
 float orderable(float cost) { return cost <= 3.4e38f ? cost : INFINITY; }
@@ -48,6 +52,14 @@ uint32_t float_bits(float value) {
   uint32_t bits;
   __builtin_memcpy(&bits, &value, sizeof bits);
   return bits;
+}
+
+// 2^-e for 0 <= e <= 126, built from its bits: exact, and no library call.
+float power_of_two_below_one(uint32_t e) {
+  const uint32_t bits = (127u - e) << 23;
+  float value;
+  __builtin_memcpy(&value, &bits, sizeof value);
+  return value;
 }
 
 // The order-1 path (refine order 0): clamps to [lower, upper] (0 <= lower <= upper <= 255,
@@ -93,38 +105,48 @@ void order1_inverse(const ModelTables& t, uint8_t cluster, const Vec3& target, V
   u.noalias() = gain.lazyProduct(d);
 }
 
-// The polynomial of one cluster at scaled inputs x: monomials, tip residual, Jacobian.
+// The polynomial of one cluster at scaled inputs x, in integers: Q28 monomials, the tip and the
+// Jacobian summed exactly in int64 and rounded to float32 once.
 struct Polynomial {
   const Basis* basis = nullptr;
   uint8_t inputs = 0;
   Weights weights;  // this cluster's terms x 3, copied out of the image
+  float scale = 0;  // 2^-(exponent + 28): a sum of weight x monomial products in mm
 
   void load(const ModelTables& t, const Basis& b, uint8_t cluster) {
     basis = &b;
     inputs = t.channel_count;
     weights.resize(t.term_count, 3);
-    t.weights.copy_to(weights.data(), size_t{cluster} * t.term_count * 3, size_t{t.term_count} * 3);
+    __builtin_memcpy(weights.data(), t.weights + 4 * size_t{cluster} * t.term_count * 3,
+                     4 * size_t{t.term_count} * 3);
+    scale = power_of_two_below_one(t.weight_exponents[cluster] + kMonomialShift);
   }
+  // x lies in its box, inside [-1.5, 1.5] (checked at load): x * 2^28 converts exactly in range.
   void monomials(const VecN& x, Monomials& m) const {
+    int32_t fixed[kMaxChannels];
+    for (uint8_t i = 0; i < inputs; ++i) fixed[i] = static_cast<int32_t>(x(i) * kMonomialOne);
     m.resize(basis->terms);
-    m(0) = 1.0f;
-    for (uint16_t t = 1; t < basis->terms; ++t) m(t) = m(basis->parent[t]) * x(basis->var[t]);
+    m(0) = int32_t{1} << kMonomialShift;
+    for (uint16_t t = 1; t < basis->terms; ++t) {
+      m(t) = static_cast<int32_t>((int64_t{m(basis->parent[t])} * fixed[basis->var[t]]) >> kMonomialShift);
+    }
   }
-  // r = f(x) - s from the monomials (each tip coordinate summed over the terms in order); |r|^2.
+  // r = f(x) - s; |r|^2.
   float residual(const Monomials& m, const Vec3& target, Vec3& r) const {
-    r.noalias() = weights.transpose().lazyProduct(m);
-    r -= target;
+    const Sums tip = weights.transpose().cast<int64_t>().lazyProduct(m.cast<int64_t>());
+    r = tip.cast<float>() * scale - target;
     return squared_error(r);
   }
-  // d f / d x: each derivative entry adds its term's weights, times power * lowered monomial,
-  // to its variable's column.
+  // d f / d x: each derivative entry adds its term's weights, times power x the lowered
+  // monomial, to its variable's column.
   void jacobian(const Monomials& m, Jacobian& jac) const {
-    jac.setZero(3, inputs);
+    JacobianSums sums = JacobianSums::Zero(3, inputs);
     for (uint16_t e = 0; e < basis->derivative_count; ++e) {
       const Basis::Derivative& d = basis->derivatives[e];
-      const float dm = d.power == 1 ? m(d.lowered) : kPowers[d.power] * m(d.lowered);
-      jac.col(d.var) += dm * weights.row(d.term).transpose();
+      const int64_t dm = int64_t{m(d.lowered)} * d.power;
+      sums.col(d.var) += weights.row(d.term).transpose().cast<int64_t>() * dm;
     }
+    jac = sums.cast<float>() * scale;
   }
 };
 
@@ -132,7 +154,7 @@ bool pushed_out(float x, float lo, float hi, float g) {
   return (x <= lo && g > 0.0f) || (x >= hi && g < 0.0f);
 }
 
-// One point of the search: scaled inputs, monomials, residual and cost.
+// One point of the search: scaled inputs, Q28 monomials, residual and cost.
 struct Point {
   VecN x;
   Monomials m;
@@ -141,7 +163,7 @@ struct Point {
 };
 
 // A projected Levenberg-Marquardt search on one cluster's polynomial inside its box (scaled
-// units), started at the candidate's clamped order-1 inverse. The gradient, J^T J and the free
+// units), from the candidate's start (Model::inverse). The gradient, J^T J and the free
 // variables depend on the point only: computed again after an accepted step, kept when a step
 // is refused and only the damping changes.
 struct Refinement {
@@ -287,6 +309,59 @@ float judged_cost(const ModelTables& t, const Basis& basis, const Point& point, 
   return scratch.residual(point.m, target, r);
 }
 
+// The anchor of `cluster` whose tip is nearest the target, in integers (tips are int16 times
+// 2^-tip_exponent mm; the target is clamped far outside every tip first); the first on a tie;
+// -1 when the cluster has none.
+int32_t nearest_anchor(const ModelTables& t, uint8_t cluster, const Vec3& target) {
+  const uint16_t first = t.anchor_start(cluster);
+  const uint16_t end = t.anchor_start(size_t{cluster} + 1);
+  if (first == end) return -1;
+  const float tip_scale = float(int32_t{1} << t.tip_exponent);
+  int32_t fixed[3];
+  for (int j = 0; j < 3; ++j) {
+    fixed[j] = static_cast<int32_t>(clamp_box(target(j) * tip_scale, -1048576.0f, 1048576.0f));
+  }
+  const size_t size = t.anchor_record_size();
+  const uint8_t* tip = t.anchors + size_t{first} * size + ((size_t{t.channel_count} + 1) & ~size_t{1});
+  int32_t nearest = first;
+  int64_t nearest_distance = 0;
+  for (uint16_t a = first; a < end; ++a, tip += size) {
+    int64_t distance = 0;
+    for (int j = 0; j < 3; ++j) {
+      int16_t value;
+      __builtin_memcpy(&value, tip + 2 * j, sizeof value);
+      const int64_t d = fixed[j] - value;
+      distance += d * d;
+    }
+    if (a == first || distance < nearest_distance) {
+      nearest = a;
+      nearest_distance = distance;
+    }
+  }
+  return nearest;
+}
+
+// A start from an anchor: its digits plus its local inverse times the tip difference (a Newton
+// step from the anchor, eq. 2.37 linearised there), each channel's step held within half the
+// spacing of the cluster's anchor grid, where the linearisation holds.
+void anchor_start(const ModelTables& t, uint8_t cluster, int32_t anchor, const Vec3& target,
+                  VecN& u) {
+  const uint8_t n = t.channel_count;
+  const uint8_t* record = t.anchors + size_t(anchor) * t.anchor_record_size();
+  const uint8_t* tip_bytes = record + ((size_t{n} + 1) & ~size_t{1});
+  Eigen::Matrix<int16_t, 3, 1> tip;
+  __builtin_memcpy(tip.data(), tip_bytes, sizeof(int16_t) * 3);
+  AnchorGain local(n, 3);
+  __builtin_memcpy(local.data(), tip_bytes + sizeof(int16_t) * 3, sizeof(int16_t) * 3 * n);
+  const Vec3 difference = target - tip.cast<float>() * power_of_two_below_one(t.tip_exponent);
+  const Gain gain = local.cast<float>() * power_of_two_below_one(t.gain_exponent);
+  u.noalias() = gain.lazyProduct(difference);
+  for (uint8_t i = 0; i < n; ++i) {
+    const float half = t.anchor_steps[size_t{cluster} * n + i];
+    u(i) = float(record[i]) + clamp_box(u(i), -half, half);
+  }
+}
+
 // Composition order of the host's basis: for one total degree, exponent tuples with the
 // first entry descending, recursively.
 void compose(uint8_t* exponents, uint16_t* count, uint8_t* current, uint8_t position,
@@ -347,14 +422,9 @@ bool Basis::build(uint8_t n, uint8_t d) {
 
 Model::Model(const ModelImage& image, ModelCheck* check) {
   ModelCheck verdict = parse_model_image(image.data, image.length, &tables_);
-  if (verdict == ModelCheck::kOk && tables_.refine_order > 0) {
-    for (uint8_t i = 0; i < tables_.channel_count; ++i) {
-      if (!(tables_.scaling[i] >= 0.0f)) verdict = ModelCheck::kCoefficients;  // increasing map
-    }
-    if (verdict == ModelCheck::kOk &&
-        !basis_.build(tables_.channel_count, tables_.refine_order)) {
-      verdict = ModelCheck::kOptions;
-    }
+  if (verdict == ModelCheck::kOk && tables_.refine_order > 0 &&
+      !basis_.build(tables_.channel_count, tables_.refine_order)) {
+    verdict = ModelCheck::kOptions;
   }
   loaded_ = verdict == ModelCheck::kOk;
   if (!loaded_) tables_ = ModelTables{};
@@ -423,9 +493,10 @@ InverseResult Model::inverse(const float target_mm[3], const uint8_t* max_digit)
   const F32Array unscale_offset = t.scaling + 3 * n;
   const Vec3 target(target_mm[0], target_mm[1], target_mm[2]);
 
-  // 1-3: each candidate is started at its clamped order-1 inverse, refined on its own
-  // polynomial inside its box, and then judged as the host's forward model judges inputs: by
-  // the polynomial of the cluster whose centroid is nearest the solution. A cluster's own
+  // 1-3: each candidate is started at its order-1 inverse (or, where that leaves the box, at
+  // its nearest anchor's estimate), refined on its own polynomial inside its box, and then
+  // judged as the host's forward model judges inputs: by the polynomial of the cluster whose
+  // centroid is nearest the solution. A cluster's own
   // polynomial extrapolates outside its region and would flatter a solution that left it.
   // The best judged solution wins (the earlier candidate on a tie).
   const uint8_t* leaf = nullptr;
@@ -451,6 +522,7 @@ InverseResult Model::inverse(const float target_mm[3], const uint8_t* max_digit)
     s.x_lo.resize(n);
     s.x_hi.resize(n);
     s.best->x.resize(n);
+    bool inside = true;  // the order-1 inverse lies in the box
     for (uint8_t i = 0; i < n; ++i) {
       s.lo(i) = t.lower[size_t{cluster} * n + i];
       s.hi(i) = t.upper[size_t{cluster} * n + i];
@@ -458,6 +530,15 @@ InverseResult Model::inverse(const float target_mm[3], const uint8_t* max_digit)
       if (s.hi(i) > limit) s.hi(i) = limit;
       if (s.lo(i) > s.hi(i)) s.lo(i) = s.hi(i);  // the safety limit wins
       s.beyond[i] = !(u(i) >= s.lo(i)) ? -1 : (u(i) > s.hi(i) ? 1 : 0);
+      if (s.beyond[i] != 0) inside = false;
+    }
+    // Clamped to the box, the order-1 inverse can sit far from the solution, where two
+    // iterations do not reach it: then the nearest anchor's Newton estimate starts instead.
+    if (!inside) {
+      const int32_t anchor = nearest_anchor(t, cluster, target);
+      if (anchor >= 0) anchor_start(t, cluster, anchor, target, u);
+    }
+    for (uint8_t i = 0; i < n; ++i) {
       s.best->x(i) = clamp_box(u(i), s.lo(i), s.hi(i)) * scale_gain[i] + scale_offset[i];
       s.x_lo(i) = s.lo(i) * scale_gain[i] + scale_offset[i];
       s.x_hi(i) = s.hi(i) * scale_gain[i] + scale_offset[i];

@@ -1,5 +1,6 @@
 #include "rig/model_image.hpp"
 
+#include <cmath>
 #include <cstring>
 
 #include "rig/crc32.hpp"
@@ -24,13 +25,15 @@ bool all_finite(F32Array values, size_t count) {
 
 // Byte offsets of the sections for the given counts (see the header comment).
 struct Layout {
-  size_t nodes, leaves, gain, offset, lower, upper, scaling, centroids, weights, end;
+  size_t nodes, leaves, gain, offset, lower, upper, scaling, centroids, exponents, weights,
+      anchor_starts, anchor_steps, anchors, end;
 };
 
 Layout layout_for(uint8_t channels, uint8_t order, uint16_t clusters, uint16_t internal,
-                  uint8_t candidates) {
+                  uint8_t candidates, uint16_t anchors) {
   const size_t n = channels;
   const size_t k = clusters;
+  const bool refined = order > 0;
   Layout l{};
   l.nodes = kModelImageHeaderSize;
   l.leaves = l.nodes + sizeof(TreeNode) * internal;
@@ -39,17 +42,70 @@ Layout layout_for(uint8_t channels, uint8_t order, uint16_t clusters, uint16_t i
   l.lower = l.offset + 4 * k * 3;
   l.upper = l.lower + 4 * k * n;
   l.scaling = l.upper + 4 * k * n;
-  l.centroids = l.scaling + (order > 0 ? 4 * 4 * n : 0);
-  l.weights = l.centroids + (order > 0 ? aligned4(2 * k * n) : 0);
-  l.end = l.weights + (order > 0 ? 4 * k * term_count(channels, order) * 3 : 0);
+  l.centroids = l.scaling + (refined ? 4 * 4 * n : 0);
+  l.exponents = l.centroids + (refined ? aligned4(2 * k * n) : 0);
+  l.weights = l.exponents + (refined ? aligned4(k) : 0);
+  l.anchor_starts = l.weights + (refined ? 4 * k * term_count(channels, order) * 3 : 0);
+  l.anchor_steps = l.anchor_starts + (refined ? aligned4(2 * (k + 1)) : 0);
+  l.anchors = l.anchor_steps + (refined ? 4 * k * n : 0);
+  l.end = l.anchors + aligned4(size_t{anchors} * ModelTables::anchor_record_size_for(channels));
   return l;
 }
 
-bool counts_in_range(uint8_t channels, uint8_t order, uint16_t clusters, uint16_t internal,
-                     uint8_t candidates) {
-  return channels >= 1 && channels <= kMaxChannels && order <= kMaxRefineOrder &&
-         clusters >= 1 && clusters <= kMaxModelClusters && internal < kMaxTreeLeaves &&
-         candidates >= 1 && candidates <= kMaxCandidates;
+bool zero_bytes(const uint8_t* data, size_t from, size_t to) {
+  for (size_t i = from; i < to; ++i) {
+    if (data[i] != 0) return false;
+  }
+  return true;
+}
+
+int32_t i32_at(const uint8_t* p) { return static_cast<int32_t>(u32_at(p)); }
+
+// The refinement's tables: fixed-point weights in range, every cluster's box inside the scaled
+// range the integer polynomial holds, anchors inside their cluster's range, in order.
+ModelCheck check_refinement(const ModelTables& t) {
+  const size_t n = t.channel_count;
+  const size_t k = t.cluster_count;
+  const F32Array gain = t.scaling;
+  const F32Array offset = t.scaling + n;
+  for (size_t c = 0; c < k; ++c) {
+    if (t.weight_exponents[c] > kMaxWeightExponent) return ModelCheck::kCoefficients;
+    for (size_t i = 0; i < n; ++i) {
+      // as the inverse scales its box (x = u * gain + offset, increasing in u)
+      const float x_lo = t.lower[c * n + i] * gain[i] + offset[i];
+      const float x_hi = t.upper[c * n + i] * gain[i] + offset[i];
+      if (!(x_lo >= -kMaxScaledInput) || !(x_hi <= kMaxScaledInput)) return ModelCheck::kCoefficients;
+      const float step = t.anchor_steps[c * n + i];
+      if (!finite(step) || !(step >= 0.0f)) return ModelCheck::kCoefficients;
+    }
+  }
+  for (size_t i = 0; i < k * t.term_count * 3; ++i) {
+    const int32_t w = i32_at(t.weights + 4 * i);
+    if (w <= -kWeightLimit || w >= kWeightLimit) return ModelCheck::kCoefficients;
+  }
+  if (t.tip_exponent > kMaxAnchorExponent || t.gain_exponent > kMaxAnchorExponent ||
+      t.anchor_start(0) != 0 || t.anchor_start(k) != t.anchor_count) {
+    return ModelCheck::kOptions;
+  }
+  for (size_t c = 0; c < k; ++c) {
+    const uint16_t first = t.anchor_start(c);
+    const uint16_t end = t.anchor_start(c + 1);
+    if (end < first || end - first > kMaxClusterAnchors) return ModelCheck::kOptions;
+    // the whole digits of the cluster's range (0 <= lower <= upper <= 255, checked above)
+    uint8_t lowest[kMaxChannels], highest[kMaxChannels];
+    for (size_t i = 0; i < n; ++i) {
+      lowest[i] = static_cast<uint8_t>(std::ceil(t.lower[c * n + i]));
+      highest[i] = static_cast<uint8_t>(std::floor(t.upper[c * n + i]));
+    }
+    for (uint16_t a = first; a < end; ++a) {
+      const uint8_t* record = t.anchors + size_t{a} * t.anchor_record_size();
+      for (size_t i = 0; i < n; ++i) {
+        if (record[i] < lowest[i] || record[i] > highest[i]) return ModelCheck::kBounds;
+      }
+      if (n % 2 && record[n] != 0) return ModelCheck::kHeader;  // padding is zero
+    }
+  }
+  return ModelCheck::kOk;
 }
 
 ModelCheck check_tree(const ModelTables& t) {
@@ -101,22 +157,13 @@ uint16_t term_count(uint8_t inputs, uint8_t order) {
   return static_cast<uint16_t>(total);
 }
 
-size_t model_image_length(uint8_t channels, uint8_t refine_order, uint16_t clusters,
-                          uint16_t internal_nodes, uint8_t candidates) {
-  if (!counts_in_range(channels, refine_order, clusters, internal_nodes, candidates)) return 0;
-  return layout_for(channels, refine_order, clusters, internal_nodes, candidates).end;
-}
-
 ModelCheck parse_model_image(const uint8_t* data, size_t length, ModelTables* tables) {
   if (data == nullptr || length < kModelImageHeaderSize) return ModelCheck::kHeader;
   if (length > kModelCapacity) return ModelCheck::kTooLarge;
   if (u32_at(data) != kModelImageMagic || u32_at(data + 8) != length ||
       u16_at(data + 12) != kModelImageVersion || u16_at(data + 14) != kModelImageHeaderSize ||
-      data[41] != 0) {
+      !zero_bytes(data, 47, kModelImageHeaderSize)) {
     return ModelCheck::kHeader;
-  }
-  for (size_t i = 44; i < kModelImageHeaderSize; ++i) {
-    if (data[i] != 0) return ModelCheck::kHeader;
   }
   if (crc32(data + 8, length - 8) != u32_at(data + 4)) return ModelCheck::kCrc;
 
@@ -131,16 +178,20 @@ ModelCheck parse_model_image(const uint8_t* data, size_t length, ModelTables* ta
   t.refine_iterations = data[39];
   t.flags = data[40];
   t.term_count = u16_at(data + 42);
+  t.tip_exponent = data[41];
+  t.anchor_count = u16_at(data + 44);
+  t.gain_exponent = data[46];
   if (t.channel_count == 0 || t.channel_count > kMaxChannels) return ModelCheck::kChannels;
   if (t.cluster_count == 0 || t.cluster_count > kMaxModelClusters) return ModelCheck::kClusters;
   if (t.internal_count >= kMaxTreeLeaves) return ModelCheck::kTree;
   if (t.refine_order > kMaxRefineOrder || t.candidates == 0 || t.candidates > kMaxCandidates ||
       t.refine_iterations > kMaxRefineIterations || (t.flags & ~(kFlagQuantize | kFlagSelectMin)) ||
-      t.term_count != (t.refine_order > 0 ? term_count(t.channel_count, t.refine_order) : 0)) {
+      t.term_count != (t.refine_order > 0 ? term_count(t.channel_count, t.refine_order) : 0) ||
+      (t.refine_order == 0 && (t.tip_exponent != 0 || t.anchor_count != 0 || t.gain_exponent != 0))) {
     return ModelCheck::kOptions;
   }
   const Layout l = layout_for(t.channel_count, t.refine_order, t.cluster_count, t.internal_count,
-                              t.candidates);
+                              t.candidates, t.anchor_count);
   if (l.end != length) return ModelCheck::kHeader;
   t.nodes = data + l.nodes;
   t.leaves = data + l.leaves;
@@ -152,12 +203,21 @@ ModelCheck parse_model_image(const uint8_t* data, size_t length, ModelTables* ta
   t.lower = F32Array(data + l.lower);
   t.upper = F32Array(data + l.upper);
   if (t.refine_order > 0) {
+    const size_t k = t.cluster_count;
     t.scaling = F32Array(data + l.scaling);
     t.centroids = data + l.centroids;
-    for (size_t i = l.centroids + 2 * size_t(t.cluster_count) * t.channel_count; i < l.weights; ++i) {
-      if (data[i] != 0) return ModelCheck::kHeader;  // alignment padding is zero
+    t.weight_exponents = data + l.exponents;
+    t.weights = data + l.weights;
+    t.anchor_starts = data + l.anchor_starts;
+    t.anchor_steps = F32Array(data + l.anchor_steps);
+    t.anchors = data + l.anchors;
+    // alignment padding is zero
+    if (!zero_bytes(data, l.centroids + 2 * k * t.channel_count, l.exponents) ||
+        !zero_bytes(data, l.exponents + k, l.weights) ||
+        !zero_bytes(data, l.anchor_starts + 2 * (k + 1), l.anchor_steps) ||
+        !zero_bytes(data, l.anchors + size_t{t.anchor_count} * t.anchor_record_size(), l.end)) {
+      return ModelCheck::kHeader;
     }
-    t.weights = F32Array(data + l.weights);
   }
 
   const ModelCheck tree = check_tree(t);
@@ -172,9 +232,15 @@ ModelCheck parse_model_image(const uint8_t* data, size_t length, ModelTables* ta
     }
   }
   if (!all_finite(t.gain, k * n * 3) || !all_finite(t.offset, k * 3) ||
-      (t.refine_order > 0 &&
-       (!all_finite(t.scaling, 4 * n) || !all_finite(t.weights, k * t.term_count * 3)))) {
+      (t.refine_order > 0 && !all_finite(t.scaling, 4 * n))) {
     return ModelCheck::kCoefficients;
+  }
+  if (t.refine_order > 0) {
+    for (size_t i = 0; i < n; ++i) {
+      if (!(t.scaling[i] >= 0.0f)) return ModelCheck::kCoefficients;  // increasing maps
+    }
+    const ModelCheck refinement = check_refinement(t);
+    if (refinement != ModelCheck::kOk) return refinement;
   }
   *tables = t;
   return ModelCheck::kOk;

@@ -1,13 +1,17 @@
 // On-board model evaluation: the inverse of a tip target (mm) to valve digits, from a checked
-// model image (rig/model_image.hpp). Every step runs in float32 in a fixed order of operations,
-// so the host's reference (host.board_model.reference) computes the same digits bit for bit.
+// model image (rig/model_image.hpp). The polynomial is exact integer arithmetic on fixed-point
+// weights; every other step runs in float32 on Eigen in a fixed order of operations, so the
+// host's reference (host.board_model.reference) computes the same digits bit for bit.
 //
 //   1. candidates: the tree's leaf for the target lists up to `candidates` clusters (its class
 //      first); with the select-min flag every cluster is a candidate.
-//   2. each candidate's order-1 inverse (thesis eq. 2.37, u = A (s - omega)) clamped to its box
-//      (the cluster's trained input range and the board's max digits), then at most
-//      `refine_iterations` projected Levenberg-Marquardt steps on the candidate's polynomial
-//      (eq. 2.36) inside the box.
+//   2. each candidate's start: its order-1 inverse (thesis eq. 2.37, u = A (s - omega)); where
+//      that leaves its box (the cluster's trained input range and the board's max digits), the
+//      Newton estimate of its anchor whose tip is nearest the target (the anchor's digits plus
+//      its local inverse times the tip difference, held within half the anchor spacing), which
+//      lies near the solution where the clamped order-1 inverse can lie far from it. Clamped
+//      to the box, then at most `refine_iterations` projected Levenberg-Marquardt steps on the
+//      candidate's polynomial (eq. 2.30) inside the box.
 //   3. judging: each candidate's solution is scored by the polynomial of the cluster whose
 //      k-means centroid is nearest it (how the host's forward model assigns inputs), not by
 //      its own, which extrapolates beyond its region; the best wins (the first on a tie).

@@ -12,17 +12,31 @@
 //   upper    clusters x channels f32
 //   and when refine_order >= 1 (the polynomial the board refines and judges on: the model's
 //   forward polynomial, eq. 2.30, or for a forward order above 3 its inverse one, eq. 2.36):
-//   scaling  4 x channels f32              x = u * gain + offset; u = x * ugain + uoffset
+//   scaling  4 x channels f32              x = u * gain + offset; u = x * ugain + uoffset; every
+//                                          cluster's range maps into [-1.5, 1.5]
 //   centroids clusters x channels i16      the k-means centroids in scaled inputs x, times
 //            zero-padded to 4              kCentroidScale: an input belongs to the cluster of
 //                                          the nearest one
-//   weights  clusters x terms x 3 f32      per term (host basis order), the 1/prod(d!) folded in
+//   exponents clusters u8, zero-padded     the weights of cluster k are integers times 2^-e_k mm
+//   weights  clusters x terms x 3 i32      per term (host basis order), the 1/prod(d!) folded in,
+//                                          |w| < 2^24 (kWeightLimit): fixed point, so the
+//                                          polynomial is integer arithmetic (below)
+//   anchor starts (clusters + 1) u16,      cluster k's anchors are records start[k]..start[k+1]-1
+//            zero-padded to 4              (start[0] = 0, start[clusters] = anchors)
+//   anchor steps clusters x channels f32   half the spacing of cluster k's anchor grid per
+//                                          channel, digits (a Newton step is held within it)
+//   anchors  anchors x record, padded to 4 record: channels u8 digits (zero-padded to even), 3 i16
+//                                          tip (x 2^-tip_exponent mm: the polynomial there), then
+//                                          channels x 3 i16 local inverse (x 2^-gain_exponent
+//                                          digits per mm: the pseudoinverse of the polynomial's
+//                                          Jacobian there), row by row
 // The header (offsets in bytes):
-//   0 magic "RGM1" | 4 crc32 of bytes 8..length | 8 length | 12 u16 format version (3)
+//   0 magic "RGM1" | 4 crc32 of bytes 8..length | 8 length | 12 u16 format version (4)
 //   | 14 u16 header size (64) | 16 model id (16 bytes) | 32 u8 channels | 33 u8 refine order
 //   | 34 u16 clusters | 36 u16 internal nodes | 38 u8 candidates | 39 u8 refine iterations
-//   | 40 u8 flags (bit 0 quantize, bit 1 every cluster is a candidate) | 41 u8 0
-//   | 42 u16 terms | 44..63 zero
+//   | 40 u8 flags (bit 0 quantize, bit 1 every cluster is a candidate) | 41 u8 tip exponent
+//   | 42 u16 terms | 44 u16 anchors | 46 u8 gain exponent | 47..63 zero
+// (the refine-order-0 image has none of the sections after upper, and 0 in bytes 41..47)
 #pragma once
 
 #include <cstddef>
@@ -33,7 +47,8 @@
 namespace rig {
 
 constexpr uint32_t kModelImageMagic = 0x314D4752u;  // "RGM1"
-constexpr uint16_t kModelImageVersion = 3;  // 2: centroids; 3: weights = forward polynomial
+// 2: centroids; 3: the weights are the forward polynomial; 4: fixed-point weights, anchors
+constexpr uint16_t kModelImageVersion = 4;
 constexpr size_t kModelImageHeaderSize = 64;
 constexpr size_t kModelIdSize = 16;
 constexpr uint8_t kFlagQuantize = 0x01;
@@ -43,6 +58,16 @@ constexpr uint8_t kNoCandidate = 0xFF;
 // on an 82-digit channel) decides membership with integer arithmetic, which costs the
 // Cortex-M3 a cycle where a soft-float operation costs tens.
 constexpr int32_t kCentroidScale = 4096;
+// The polynomial in integers: scaled inputs (within [-kMaxScaledInput, kMaxScaledInput], so a
+// cubic monomial stays below 2^30) and monomials in Q28, weights below 2^24 in magnitude, their
+// products summed in int64 without overflow for every supported basis; the sums become float32
+// once (an exact power-of-two scale): float32 evaluation cost four times the instructions.
+constexpr int kMonomialShift = 28;
+constexpr float kMaxScaledInput = 1.5f;
+constexpr int32_t kWeightLimit = int32_t{1} << 24;  // |weight| < this
+constexpr uint8_t kMaxWeightExponent = 60;
+constexpr uint8_t kMaxAnchorExponent = 14;          // tip and gain exponents
+constexpr uint16_t kMaxClusterAnchors = 1024;       // bounds the nearest-anchor search
 
 // One internal node of the tree, preorder (the left child of node i, when not a leaf, is node
 // i + 1). The split `x[feature] <= t` is compiled to `float_order_key(x[feature]) <=
@@ -104,6 +129,7 @@ class F32Array {
   void copy_to(float* out, size_t first, size_t count) const {
     __builtin_memcpy(out, bytes_ + 4 * first, 4 * count);
   }
+  const uint8_t* bytes() const { return bytes_; }
   explicit operator bool() const { return bytes_ != nullptr; }
 
  private:
@@ -127,7 +153,24 @@ struct ModelTables {
   F32Array gain, offset, lower, upper;
   F32Array scaling;             // gain[N], offset[N], ugain[N], uoffset[N] (refine order >= 1)
   const uint8_t* centroids = nullptr;  // clusters x channels int16, x kCentroidScale (d >= 1)
-  F32Array weights;             // clusters x terms x 3 (refine order >= 1)
+  const uint8_t* weight_exponents = nullptr;  // clusters (refine order >= 1)
+  const uint8_t* weights = nullptr;  // clusters x terms x 3 int32 (refine order >= 1)
+  uint16_t anchor_count = 0;
+  uint8_t tip_exponent = 0;
+  uint8_t gain_exponent = 0;
+  const uint8_t* anchor_starts = nullptr;  // clusters + 1 uint16
+  F32Array anchor_steps;                   // clusters x channels
+  const uint8_t* anchors = nullptr;        // anchor_count x anchor_record_size() bytes
+
+  size_t anchor_record_size() const { return anchor_record_size_for(channel_count); }
+  static size_t anchor_record_size_for(uint8_t channels) {
+    return ((size_t{channels} + 1) & ~size_t{1}) + 6 + 6 * size_t{channels};
+  }
+  uint16_t anchor_start(size_t cluster) const {
+    uint16_t value;
+    __builtin_memcpy(&value, anchor_starts + 2 * cluster, sizeof value);
+    return value;
+  }
 
   TreeNode node(size_t index) const {
     TreeNode value;
@@ -138,10 +181,6 @@ struct ModelTables {
 
 // The number of polynomial terms of n inputs up to total order d: 1 + sum C(n+i-1, i).
 uint16_t term_count(uint8_t inputs, uint8_t order);
-
-// The image length its header's counts require, or 0 when the counts are out of range.
-size_t model_image_length(uint8_t channels, uint8_t refine_order, uint16_t clusters,
-                          uint16_t internal_nodes, uint8_t candidates);
 
 // Checks an image completely (header, CRC, every index a walk follows, every value an
 // evaluation reads) and fills `tables` with views into it on success.
