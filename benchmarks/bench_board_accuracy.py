@@ -9,7 +9,7 @@ hysteresis and creep of host.sim.memory (a plant with memory, data taken in plan
 which the plant's own static map inverted exactly and rounded gives the floor a static model
 can reach. Each order-3 model is also trained with an inverse order below it (--ik-order 1 and
 2, refined on the forward polynomial), the board refining and judging on the forward polynomial
-(image format 3); every row gives the mean and, beside it, the worst point (max).
+(image format 4); every row gives the mean and, beside it, the worst point (max).
 
     python3 benchmarks/bench_board_accuracy.py        # a few minutes; needs make firmware
 """
