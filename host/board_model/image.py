@@ -58,7 +58,7 @@ WEIGHT_LIMIT = 1 << 24  # |fixed-point weight| < this (rig::kWeightLimit)
 MAX_WEIGHT_EXPONENT = 60
 MAX_ANCHOR_EXPONENT = 14
 ANCHOR_SPACING = 12.0     # digits between neighbouring anchors, at most (grids cost more)
-ANCHOR_SPACINGS = (12.0, 16.0, 24.0, 32.0, 48.0, 64.0, 96.0, 128.0, 256.0)  # tried in turn
+ANCHOR_SPACINGS = (ANCHOR_SPACING, 16.0, 24.0, 32.0, 48.0, 64.0, 96.0, 128.0, 256.0)  # in turn
 MAX_ANCHORS = 4096
 MAX_CLUSTER_ANCHORS = 1024  # rig::kMaxClusterAnchors: bounds the board's nearest-anchor search
 MAX_LOCAL_GAIN = 64.0     # digits per mm: a steeper local inverse is clipped (its step is held anyway)
@@ -385,7 +385,6 @@ class _Anchors:
     gains: np.ndarray    # (A, N, 3) int16
     tip_exponent: int = 0
     gain_exponent: int = 0
-    spacing: float = 0.0
 
     @classmethod
     def none(cls, clusters: int, channels: int) -> "_Anchors":
@@ -447,7 +446,7 @@ def _anchors(basis, polynomials, scale, lower, upper, budget_bytes) -> _Anchors:
     starts = np.concatenate([[0], np.cumsum(sizes)]).astype(np.uint16)
     return _Anchors(starts, steps.astype(np.float32), digits.astype(np.uint8),
                     quantize(tips, tip_exponent), quantize(gains, gain_exponent), tip_exponent,
-                    gain_exponent, spacing)
+                    gain_exponent)
 
 
 def _notes(estimator, image: ModelImage, limits: BoardLimits) -> list[str]:

@@ -86,6 +86,36 @@ def test_models_beyond_the_board_are_refused_naming_the_limit(models):
     assert image.refine_order == 0 and any("ik_order 4 is above it too" in n for n in image.notes)
 
 
+def test_the_anchor_grids_thin_out_to_fit_the_board(models):
+    model = models["14 clusters, 4 candidates, quantize"]
+    image = build_image(model, bytes(16))
+    # 12 digits apart at most: every step within 6 digits, every cluster's corners among them
+    assert image.anchor_count > 0 and image.anchor_steps.max() <= 6
+    assert any("anchor" in note for note in image.notes)
+    per_cluster = np.diff(image.anchor_starts.astype(int))
+    assert per_cluster.max() <= 1024 and image.anchor_count <= 4096
+    for k in range(image.clusters):
+        digits = image.anchor_digits[image.anchor_starts[k]:image.anchor_starts[k + 1]]
+        assert np.array_equal(digits.min(axis=0), np.ceil(image.lower[k]))
+        assert np.array_equal(digits.max(axis=0), np.floor(image.upper[k]))
+    # a slot that holds the rest but not a 12-digit grid gets a coarser one, or none
+    smaller = build_image(model, bytes(16), BoardLimits(capacity=len(image.data) - 4))
+    assert 0 < smaller.anchor_count < image.anchor_count and smaller.anchor_steps.max() > 6
+    no_records = len(image.data) - image.part_sizes()["anchors"] + 32 + 4 * 14 * 3  # starts, steps
+    without = build_image(model, bytes(16), BoardLimits(capacity=no_records + 100))
+    assert without.anchor_count == 0 and any("no anchors" in note for note in without.notes)
+    # an order-1 refinement polynomial is inverted by its order-1 inverse: no anchors, no steps
+    linear = LocalPolynomialKinematics(n_clusters=2, order=1, n_candidates=2, random_state=0,
+                                       refine_iterations=2).fit(*module_digits_and_tips())
+    first = build_image(linear, bytes(16))
+    assert first.refine_order == 1 and first.refine_iterations == 0 and first.anchor_count == 0
+
+
+def module_digits_and_tips():
+    digits = np.random.default_rng(7).integers(0, 83, size=(500, 3)).astype(float)
+    return digits, PneumaticModule().tip(digits)
+
+
 @pytest.mark.parametrize("name", ["14 clusters, 4 candidates, quantize", "1 cluster, rounding",
                                   "minimum error over 4 clusters", "order 4 (order-1 inverse on board)"])
 def test_the_board_answers_exactly_what_the_host_reference_computes(models, name, tmp_path):

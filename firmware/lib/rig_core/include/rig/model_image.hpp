@@ -129,7 +129,6 @@ class F32Array {
   void copy_to(float* out, size_t first, size_t count) const {
     __builtin_memcpy(out, bytes_ + 4 * first, 4 * count);
   }
-  const uint8_t* bytes() const { return bytes_; }
   explicit operator bool() const { return bytes_ != nullptr; }
 
  private:
