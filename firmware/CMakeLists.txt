@@ -131,6 +131,16 @@ target_link_libraries(rig_core_tests PRIVATE rig_core rig_sim_ports GTest::gtest
 target_compile_options(rig_core_tests PRIVATE ${RIG_WARNINGS})
 include(GoogleTest)
 gtest_discover_tests(rig_core_tests DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 60)
+# The rig layer without the wire: its tests see the core's headers but not the generated
+# rig.pb.h, so they fail to compile as soon as rig/rig.hpp (or a header it includes) includes it.
+# The core is linked as an archive, not as the target, whose include directories carry rig.pb.h.
+add_executable(rig_layer_tests ${RIG_REPO_DIR}/tests/firmware/rig_layer/test_rig_layer.cpp)
+target_include_directories(rig_layer_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/lib/rig_core/include
+                           ${RIG_REPO_DIR}/tests/firmware)
+target_link_libraries(rig_layer_tests PRIVATE $<TARGET_FILE:rig_core> GTest::gtest GTest::gtest_main)
+add_dependencies(rig_layer_tests rig_core)
+target_compile_options(rig_layer_tests PRIVATE ${RIG_WARNINGS})
+gtest_discover_tests(rig_layer_tests DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 60)
 # The model helper's native additions (the libFuzzer target fuzz_frames, with -DRIG_FUZZ=ON).
 include(${RIG_REPO_DIR}/tests/firmware/model_tests.cmake OPTIONAL)
 

@@ -5,8 +5,9 @@
 #include <type_traits>
 
 #include "rig.pb.h"
-#include "rig/board.hpp"
+#include "rig/error.hpp"
 #include "rig/model_image.hpp"
+#include "rig/model_uploader.hpp"
 #include "rig/playback.hpp"
 #include "rig/safety.hpp"
 #include "rig/trajectory.hpp"
@@ -32,6 +33,17 @@ constexpr bool same(Core core, Wire wire) {
   return static_cast<int>(core) == static_cast<int>(wire);
 }
 
+// The rig layer's errors are the wire's codes a request's handling produces; the others (frame
+// errors, an unknown request) are the protocol layer's own.
+static_assert(same(Error::kOk, rig_ErrorCode_OK) && same(Error::kInvalid, rig_ErrorCode_ERR_INVALID) &&
+                  same(Error::kFault, rig_ErrorCode_ERR_FAULT) &&
+                  same(Error::kNoModel, rig_ErrorCode_ERR_NO_MODEL) &&
+                  same(Error::kNoTrajectory, rig_ErrorCode_ERR_NO_TRAJECTORY) &&
+                  same(Error::kBusy, rig_ErrorCode_ERR_BUSY) &&
+                  same(Error::kStorage, rig_ErrorCode_ERR_STORAGE) &&
+                  same(Error::kModelRejected, rig_ErrorCode_ERR_MODEL_REJECTED) &&
+                  same(Error::kStoreOccupied, rig_ErrorCode_ERR_STORE_OCCUPIED),
+              "rig::Error must match rig.ErrorCode");
 static_assert(same(Shape::kWaypoints, rig_TrajectoryShape_TRAJECTORY_WAYPOINTS) &&
                   same(Shape::kLine, rig_TrajectoryShape_TRAJECTORY_LINE) &&
                   same(Shape::kCircle, rig_TrajectoryShape_TRAJECTORY_CIRCLE) &&

@@ -94,7 +94,7 @@ struct ModelImage {
   size_t length;
 };
 
-// Why an image was refused; the values are the wire's rig.ModelCheck (board.cpp asserts it).
+// Why an image was refused; the values are the wire's rig.ModelCheck (wire_enums.cpp asserts it).
 enum class ModelCheck : uint8_t {
   kOk = 0,
   kHeader = 1,        // magic, version, header size, length or reserved bytes
