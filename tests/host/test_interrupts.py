@@ -23,7 +23,7 @@ def big_data(tmp_path_factory):
 
 
 @pytest.mark.parametrize("argv", [
-    ["train", "{data}", "--clusters", "16", "--order", "6", "--out", "{tmp}/m.json"],
+    ["train", "{data}", "--clusters", "4", "--order", "10", "--out", "{tmp}/m.json"],
     ["study", "{data}", "--clusters", "1-8", "--orders", "1-5", "--splits", "5", "--n-jobs", "2",
      "--no-progress", "--out", "{tmp}/study"],
 ], ids=["train", "study"])
