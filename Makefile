@@ -25,6 +25,8 @@ fuzz-short: setup
 demo: firmware
 	$(VENV)/host demo
 
+# Everything is built first, so a test that needs a binary or a tool scripts/setup installs fails
+# rather than skips (RIG_REQUIRE_BUILD, tests/build_required.py); a plain pytest skips it.
 test: firmware firmware-size fuzz-short
 	ctest --test-dir $(BUILD) --output-on-failure
-	$(VENV)/python -m pytest -q
+	RIG_REQUIRE_BUILD=1 $(VENV)/python -m pytest -q

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from build_required import missing
 
 from host.cli import main
 from host.data import load_dataset
@@ -36,7 +37,7 @@ def virtual_due_binary():
     try:
         return find_binary()
     except VirtualDueNotBuilt as error:
-        pytest.skip(str(error))
+        missing(str(error))
 
 
 @dataclass

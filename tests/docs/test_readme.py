@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from build_required import missing
 
 REPO = Path(__file__).resolve().parents[2]
 README = REPO / "README.md"
@@ -184,7 +185,7 @@ def virtual_due_binary():
     try:
         return find_binary()
     except VirtualDueNotBuilt as error:
-        pytest.skip(str(error))
+        missing(str(error))
 
 
 def _environment(folder: Path) -> dict:

@@ -1,11 +1,13 @@
 """Fixtures that run the virtual Due (build/firmware/sim/virtual_due) with a DAC tap and a client.
 
-Tests needing the binary are skipped, naming the build command, only when it is not built.
+Tests needing the binary are skipped, naming the build command, only when it is not built; under
+make test (RIG_REQUIRE_BUILD=1, tests/build_required.py) they fail instead.
 """
 
 from dataclasses import dataclass
 
 import pytest
+from build_required import missing
 
 from host.rig.client import RigClient
 from host.rig.dac_tap import DacTap
@@ -27,7 +29,7 @@ def virtual_due_binary():
     try:
         return find_binary()
     except VirtualDueNotBuilt as error:
-        pytest.skip(str(error))
+        missing(str(error))
 
 
 @pytest.fixture

@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from board_grid import CELLS, MAX_DIGIT, cell_id, model, plant_data
+from build_required import missing
 from host.board_model import BoardReference, build_image
 from host.learn import LocalPolynomialKinematics
 
@@ -49,7 +50,7 @@ def grid_targets(plant: str, count: int) -> np.ndarray:
 
 def native(image, targets, tmp_path, limits=LIMITS) -> np.ndarray:
     if not NATIVE.is_file():
-        pytest.skip(f"{NATIVE} not built (make firmware)")
+        missing(f"{NATIVE} not built (make firmware)")
     path = tmp_path / "image.bin"
     path.write_bytes(image.data)
     done = subprocess.run([str(NATIVE), str(path), *map(str, limits)], input=targets.tobytes(),
@@ -61,7 +62,7 @@ def native(image, targets, tmp_path, limits=LIMITS) -> np.ndarray:
 def cortex_m3(image, targets, tmp_path, limits=LIMITS) -> np.ndarray:
     qemu = shutil.which("qemu-system-arm")
     if not M3.is_file() or qemu is None:
-        pytest.skip(f"needs {M3} (make firmware-size) and qemu-system-arm (scripts/setup)")
+        missing(f"needs {M3} (make firmware-size) and qemu-system-arm (scripts/setup)")
     (tmp_path / "image.bin").write_bytes(image.data)
     (tmp_path / "targets.bin").write_bytes(targets.tobytes())
     args = ["model_eval", "--in", "targets.bin", "--out", "answers.bin", "image.bin", *map(str, limits)]

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from build_required import missing
 from sklearn.tree import DecisionTreeClassifier
 
 from host.board_model import BoardReference, build_image
@@ -26,7 +27,7 @@ RECORD = np.dtype([("cluster", "u1"), ("digits", "u1", (3,)), ("clamped", "u1"),
 def tool(name):
     path = TOOLS / name
     if not path.is_file():
-        pytest.skip(f"{path} not built (make firmware)")
+        missing(f"{path} not built (make firmware)")
     return path
 
 

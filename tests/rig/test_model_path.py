@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from build_required import missing
 
 from host.board_model import BoardLimits, BoardReference, ExportError, build_image
 from host.learn import LocalPolynomialKinematics
@@ -49,7 +50,7 @@ def models(module_data):
 def board_eval(image, targets, limits, tmp_path, binary="model_eval"):
     tool = TOOLS / binary
     if not tool.is_file():
-        pytest.skip(f"{tool} not built (make firmware)")
+        missing(f"{tool} not built (make firmware)")
     path = tmp_path / "image.bin"
     path.write_bytes(image.data)
     done = subprocess.run([str(tool), str(path), *map(str, limits)],

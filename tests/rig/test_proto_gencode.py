@@ -12,6 +12,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from build_required import missing
 from google.protobuf import descriptor_pb2
 
 from host.rig import rig_pb2
@@ -25,7 +26,7 @@ GENCODE_PROTOC = "3.21."
 def protoc():
     path = shutil.which("protoc")
     if path is None:
-        pytest.skip("protoc not installed (Debian package protobuf-compiler)")
+        missing("protoc not installed (Debian's protobuf-compiler: scripts/setup installs it)")
     return path
 
 

@@ -9,6 +9,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from build_required import missing
 
 ROOT = Path(__file__).resolve().parents[2]
 SIZE_IMAGE = ROOT / "build" / "firmware" / "cortex-m3" / "rig_size_image.elf"
@@ -19,7 +20,7 @@ ALLOCATORS = {"malloc", "_malloc_r", "calloc", "_calloc_r", "realloc", "_realloc
 def test_the_cortex_m3_image_links_no_allocator():
     nm = shutil.which("arm-none-eabi-nm")
     if nm is None or not SIZE_IMAGE.is_file():
-        pytest.skip(f"needs {SIZE_IMAGE} (make firmware-size) and arm-none-eabi-nm (scripts/setup)")
+        missing(f"needs {SIZE_IMAGE} (make firmware-size) and arm-none-eabi-nm (scripts/setup)")
     symbols = subprocess.run([nm, str(SIZE_IMAGE)], capture_output=True, text=True, check=True,
                              timeout=60).stdout.split()
     assert "_ZNK3rig5Model7inverseEPKfPKh" in symbols  # the inverse is in the image

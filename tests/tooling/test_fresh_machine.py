@@ -6,14 +6,15 @@ import shutil
 import subprocess
 from pathlib import Path
 
-import pytest
+from build_required import missing
 
 REPO = Path(__file__).resolve().parents[2]
 SYSTEM_PATH = "/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin"
 
 
-@pytest.mark.skipif(shutil.which("cmake", path=SYSTEM_PATH) is None, reason="cmake not installed")
 def test_plain_cmake_configure_finds_the_pinned_generator(tmp_path):
+    if shutil.which("cmake", path=SYSTEM_PATH) is None:
+        missing("cmake not installed (scripts/setup installs it)")
     done = subprocess.run(
         ["cmake", "-S", str(REPO / "firmware"), "-B", str(tmp_path / "build"), "-G", "Ninja"],
         env={"HOME": os.environ.get("HOME", "/root"), "PATH": SYSTEM_PATH},

@@ -28,6 +28,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from build_required import missing
 
 REPO = Path(__file__).resolve().parents[2]
 PLATFORMIO_INI = REPO / "platformio.ini"
@@ -144,7 +145,7 @@ def test_the_toolchain_is_the_gcc_major_release_ci_uses():
     pinned_major = int(encoded[:-4])
     gcc = shutil.which("arm-none-eabi-gcc")
     if gcc is None:
-        pytest.skip("arm-none-eabi-gcc not installed (scripts/setup installs it)")
+        missing("arm-none-eabi-gcc not installed (scripts/setup installs it)")
     ci_major = int(subprocess.run([gcc, "-dumpversion"], capture_output=True, text=True,
                                   check=True).stdout.split(".")[0])
     assert pinned_major == ci_major, (
@@ -188,7 +189,7 @@ def generated(tmp_path_factory):
     reported = subprocess.run(generator + ["--version"], capture_output=True, text=True, env=env,
                               timeout=60)
     if reported.returncode != 0:
-        pytest.skip("the project's nanopb generator is not installed (pip install -e '.[codegen]')")
+        missing("the project's nanopb generator is not installed (pip install -e '.[codegen]')")
     assert reported.stdout.strip() == f"nanopb-{DUE_NANOPB}", reported.stdout + reported.stderr
     subprocess.run(generator + ["-q", "-S", ".cpp", "--error-on-unmatched", "-I", str(PROTO_DIR),
                                 "-D", str(out_dir), "-f", str(PROTO_DIR / "rig.options"),
@@ -265,7 +266,7 @@ int main(int argc, char** argv) {
 def encode_vectors(gen_dir, work):
     cxx = shutil.which("c++")
     if cxx is None or not Path("/usr/include/pb_encode.h").is_file():
-        pytest.skip("needs c++ and Debian's libnanopb-dev (scripts/setup installs both)")
+        missing("needs c++ and Debian's libnanopb-dev (scripts/setup installs both)")
     source = work / "harness.cpp"
     source.write_text(HARNESS)
     program = work / "harness"
