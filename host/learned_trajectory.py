@@ -46,13 +46,13 @@ from pathlib import Path
 
 import numpy as np
 
+from host.firmware_constants import MAX_CHANNELS, MAX_DWELL_MS, MAX_REST_MS
+
 FILE_NAME = "learned_trajectory.json"  # in a learn-trajectory RUN folder
 FORMAT = "softarm-learned-trajectory"
 VERSION = 1
 KIND = "digits"
-MAX_CHANNELS = 8
-MAX_DWELL_MS = 3_600_000   # Info.max_dwell_ms
-MAX_REST_S = 3600.0        # the board's rest bound (Info.max_dwell_ms) in seconds
+MAX_REST_S = MAX_REST_MS / 1000.0  # the board's rest bound in seconds
 FIELDS = ("format", "version", "name", "kind", "channels", "dwell_ms", "rest_s", "targets",
           "digits", "model_id", "passes", "kept_pass", "pass_errors_mm", "error_mean_mm",
           "error_max_mm", "board")

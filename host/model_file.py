@@ -34,11 +34,11 @@ from pathlib import Path
 
 import numpy as np
 
+from host.firmware_constants import MODEL_ID_SIZE as MODEL_ID_BYTES  # what the board reports
 from host.learn.estimator import LocalPolynomialKinematics
 
 FORMAT_NAME = "softarm-local-polynomial-kinematics"
 FORMAT_VERSION = 2
-MODEL_ID_BYTES = 16
 
 
 class ModelFileError(ValueError):

@@ -22,16 +22,16 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from host.calibration import THESIS_LINE, PressureLine
+from host.firmware_constants import MAX_CHANNELS, MCKIBBEN_MAX_DIGIT, SILICONE_MAX_DIGIT
 
 FORMAT = "softarm-rig-settings"
 VERSION = 1
 MAX_DIGIT = 255
-MAX_CHANNELS = 8  # the TLC5628 is an octal DAC
 
 # The thesis' two modules: highest digit (15 % below the limit pressure, section 4.2.2; 117 after
 # the McKibben ruptures) and the time each takes to reach a steady tip (section 4.2.2).
-ACTUATORS = {"silicone": {"limit": 82, "dwell_s": 5.0},
-             "mckibben": {"limit": 117, "dwell_s": 2.0}}
+ACTUATORS = {"silicone": {"limit": SILICONE_MAX_DIGIT, "dwell_s": 5.0},
+             "mckibben": {"limit": MCKIBBEN_MAX_DIGIT, "dwell_s": 2.0}}
 
 
 class SettingsError(ValueError):
@@ -42,7 +42,7 @@ class SettingsError(ValueError):
 class RigSettings:
     actuator: str = "silicone"
     channels: int = 3
-    limits: tuple = (82, 82, 82)
+    limits: tuple = (SILICONE_MAX_DIGIT,) * 3
     dwell_s: float = 5.0
     pressure: PressureLine = THESIS_LINE
     registration: dict | None = None  # host.registration.Registration.to_dict()

@@ -7,8 +7,8 @@ before allocating anything.
 """
 import numpy as np
 
-LEMNISCATE_LENGTH_PER_RADIUS = 5.24411510858424
-MAX_POINTS = 10_000
+from host.firmware_constants import DEFAULT_SPACING_MM, LEMNISCATE_LENGTH_PER_RADIUS
+from host.firmware_constants import MAX_GENERATED_POINTS as MAX_POINTS
 
 
 class TrajectoryError(ValueError):
@@ -66,7 +66,7 @@ def rotation_x(angle_deg):
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
-def line(start, direction, spacing=4.0):
+def line(start, direction, spacing=DEFAULT_SPACING_MM):
     """Eq. (4.3): p(t) = start + t * direction, n = max(1, round(|direction|/s)) segments, n+1 points."""
     p0 = _vector3(start, "start")
     d = _vector3(direction, "direction")
@@ -85,7 +85,7 @@ def _planar_curve(x, y, centre, rotation_x_deg):
     return planar @ rotation_x(rotation_x_deg).T + centre
 
 
-def circle(centre, radius, rotation_x_deg=0.0, spacing=4.0):
+def circle(centre, radius, rotation_x_deg=0.0, spacing=DEFAULT_SPACING_MM):
     """Eq. (4.4): n = max(3, round(2 pi r / s)) points, theta_k = 2 pi k / n, end not repeated."""
     c = _vector3(centre, "centre")
     r = _positive(radius, "radius")
@@ -96,7 +96,7 @@ def circle(centre, radius, rotation_x_deg=0.0, spacing=4.0):
     return _planar_curve(r * np.cos(theta), r * np.sin(theta), c, rotation_x_deg)
 
 
-def lemniscate(centre, radius, rotation_x_deg=0.0, spacing=4.0):
+def lemniscate(centre, radius, rotation_x_deg=0.0, spacing=DEFAULT_SPACING_MM):
     """Eq. (4.5), Bernoulli figure-8: n = max(4, round(5.24411510858424 r / s)) points."""
     c = _vector3(centre, "centre")
     r = _positive(radius, "radius")

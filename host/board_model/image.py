@@ -43,27 +43,30 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from host import firmware_constants as board
 from host.learn.basis import MonomialBasis, coefficients, n_terms
 
-MAGIC = 0x314D4752  # "RGM1"
-FORMAT_VERSION = 4  # 2: centroids; 3: the weights are the forward polynomial; 4: fixed point, anchors
-HEADER_SIZE = 64
-FLAG_QUANTIZE = 0x01
-FLAG_SELECT_MIN = 0x02
-NO_CANDIDATE = 0xFF
-CENTROID_SCALE = 4096  # fixed-point centroids (rig::kCentroidScale)
-MONOMIAL_SHIFT = 28   # scaled inputs and monomials in Q28 (rig::kMonomialShift)
-MAX_SCALED_INPUT = 1.5  # rig::kMaxScaledInput
-WEIGHT_LIMIT = 1 << 24  # |fixed-point weight| < this (rig::kWeightLimit)
-MAX_WEIGHT_EXPONENT = 60
-MAX_ANCHOR_EXPONENT = 14
+# rig/model_image.hpp's format (host/firmware_constants.py is generated from it)
+MAGIC = board.MODEL_IMAGE_MAGIC  # "RGM1"
+# 2: centroids; 3: the weights are the forward polynomial; 4: fixed point, anchors
+FORMAT_VERSION = board.MODEL_IMAGE_VERSION
+HEADER_SIZE = board.MODEL_IMAGE_HEADER_SIZE
+FLAG_QUANTIZE = board.FLAG_QUANTIZE
+FLAG_SELECT_MIN = board.FLAG_SELECT_MIN
+NO_CANDIDATE = board.NO_CANDIDATE
+CENTROID_SCALE = board.CENTROID_SCALE  # fixed-point centroids
+MONOMIAL_SHIFT = board.MONOMIAL_SHIFT   # scaled inputs and monomials in Q28
+MAX_SCALED_INPUT = board.MAX_SCALED_INPUT
+WEIGHT_LIMIT = board.WEIGHT_LIMIT  # |fixed-point weight| < this
+MAX_WEIGHT_EXPONENT = board.MAX_WEIGHT_EXPONENT
+MAX_ANCHOR_EXPONENT = board.MAX_ANCHOR_EXPONENT
 ANCHOR_SPACING = 12.0     # digits between neighbouring anchors, at most (grids cost more)
 ANCHOR_SPACINGS = (ANCHOR_SPACING, 16.0, 24.0, 32.0, 48.0, 64.0, 96.0, 128.0, 256.0)  # in turn
 MAX_ANCHORS = 4096
-MAX_CLUSTER_ANCHORS = 1024  # rig::kMaxClusterAnchors: bounds the board's nearest-anchor search
+MAX_CLUSTER_ANCHORS = board.MAX_CLUSTER_ANCHORS  # bounds the board's nearest-anchor search
 MAX_LOCAL_GAIN = 64.0     # digits per mm: a steeper local inverse is clipped (its step is held anyway)
-LEFT_IS_NEXT = 0x3FFF
-RIGHT_LEAF = 0x8000
+LEFT_IS_NEXT = board.TREE_NODE_LEFT_IS_NEXT
+RIGHT_LEAF = board.TREE_NODE_RIGHT_LEAF
 _HEADER = struct.Struct("<IIIHH16sBBHHBBBBHHB17x")
 assert _HEADER.size == HEADER_SIZE
 NODE_DTYPE = np.dtype([("key", "<i4"), ("left_feature", "<u2"), ("right", "<u2")])
@@ -75,16 +78,17 @@ class ExportError(ValueError):
 
 @dataclass(frozen=True)
 class BoardLimits:
-    """What the firmware holds (rig/config.hpp, rig/model_image.hpp; a test checks they agree)."""
+    """What the firmware holds (rig/config.hpp, rig/model_image.hpp, through
+    host/firmware_constants.py); smaller values describe a smaller board in tests."""
 
-    channels: int = 8           # TLC5628 outputs
-    clusters: int = 255         # cluster numbers are bytes
-    refine_order: int = 3       # the board refines on polynomials up to this order
-    candidates: int = 8         # clusters per tree leaf
-    iterations: int = 32        # refinement iterations
-    leaves: int = 0x3FFF        # leaf indices 0..0x3FFE
-    capacity: int = 125_440     # bytes of a model slot: the largest image an upload holds
-    quantize_channels: int = 4  # 2^N floor/ceil neighbours on board up to N = 4
+    channels: int = board.MAX_CHANNELS                 # TLC5628 outputs
+    clusters: int = board.MAX_MODEL_CLUSTERS           # cluster numbers are bytes
+    refine_order: int = board.MAX_REFINE_ORDER         # refines on polynomials up to this order
+    candidates: int = board.MAX_CANDIDATES             # clusters per tree leaf
+    iterations: int = board.MAX_REFINE_ITERATIONS      # refinement iterations
+    leaves: int = board.MAX_TREE_LEAVES                # leaf indices 0..0x3FFE
+    capacity: int = board.MODEL_CAPACITY               # bytes of a model slot: the largest upload
+    quantize_channels: int = board.MAX_QUANTIZE_CHANNELS  # 2^N floor/ceil neighbours up to N
 
 
 @dataclass

@@ -30,21 +30,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from host import firmware_constants as board
 from host.board_model.image import (CENTROID_SCALE, MONOMIAL_SHIFT, NO_CANDIDATE, ModelImage,
                                     float_order_key)
 from host.learn.basis import exponents
 
 F32 = np.float32
-INITIAL_DAMPING = F32(1e-3)
-DAMPING_DOWN = F32(0.1)
-DAMPING_UP = F32(10.0)
-MAX_DAMPING = F32(1e8)
-DIAGONAL_FLOOR = F32(1e-6)
-RELATIVE_TOLERANCE = F32(1e-3)
-SMALL_COST = F32(1e-4)
-ORDERABLE = F32(3.4e38)
-QUANTIZE_MAX_CHANNELS = 4
-LEFT_MASK, LEFT_IS_NEXT, RIGHT_LEAF = 0x3FFF, 0x3FFF, 0x8000
+# rig/model.hpp's refinement numerics, in float32 as the board has them
+INITIAL_DAMPING = F32(board.INITIAL_DAMPING)
+DAMPING_DOWN = F32(board.DAMPING_DOWN)
+DAMPING_UP = F32(board.DAMPING_UP)
+MAX_DAMPING = F32(board.MAX_DAMPING)
+DIAGONAL_FLOOR = F32(board.DIAGONAL_FLOOR)
+RELATIVE_TOLERANCE = F32(board.RELATIVE_TOLERANCE)
+SMALL_COST = F32(board.SMALL_COST)
+ORDERABLE = F32(board.MAX_ORDERABLE_COST)
+QUANTIZE_MAX_CHANNELS = board.MAX_QUANTIZE_CHANNELS
+LEFT_MASK, LEFT_IS_NEXT, RIGHT_LEAF = (board.TREE_NODE_LEFT_MASK, board.TREE_NODE_LEFT_IS_NEXT,
+                                       board.TREE_NODE_RIGHT_LEAF)
 ZERO, POSITIVE, NEGATIVE, INDEFINITE = range(4)  # Eigen's internal::SignMatrix of an LDLT
 
 

@@ -9,9 +9,11 @@ import json
 import time
 
 from host.cli.common import CommandError, positive_float
+from host.firmware_constants import MCKIBBEN_MAX_DIGIT, SILICONE_MAX_DIGIT
 from host.rig.link_timeout import LINK_TIMEOUT_RANGE_MS
 
-MODULE_LIMITS = {"silicone": 82, "mckibben": 117}  # max digit per channel of each module
+# max digit per channel of each module
+MODULE_LIMITS = {"silicone": SILICONE_MAX_DIGIT, "mckibben": MCKIBBEN_MAX_DIGIT}
 
 
 def board_command(func):
@@ -383,12 +385,13 @@ def register(sub):
                    help="keep the digits S seconds (heartbeat), then vent; Ctrl-C vents early")
 
     p = command("set-limits", cmd_set_limits, "per-channel digit limits and the link timeout",
-                "Set the board's per-channel maximum digit (82 for the silicone module, 117 for "
-                "the McKibben module) and/or its link timeout. An output above its new limit is "
-                "lowered at once.")
+                f"Set the board's per-channel maximum digit ({SILICONE_MAX_DIGIT} for the "
+                f"silicone module, {MCKIBBEN_MAX_DIGIT} for the McKibben module) and/or its link "
+                "timeout. An output above its new limit is lowered at once.")
     limits = p.add_mutually_exclusive_group()
     limits.add_argument("--module", choices=sorted(MODULE_LIMITS),
-                        help="the limits of a module: silicone 82, mckibben 117 on every channel")
+                        help=f"the limits of a module: silicone {SILICONE_MAX_DIGIT}, mckibben "
+                        f"{MCKIBBEN_MAX_DIGIT} on every channel")
     limits.add_argument("--max-digit", type=digit, nargs="+", metavar="D",
                         help="one limit for every channel, or one per channel")
     p.add_argument("--link-timeout-ms", type=link_timeout_ms, metavar="MS",

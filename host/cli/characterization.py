@@ -8,8 +8,8 @@ import numpy as np
 
 from host.cli.common import (CommandError, int_in_range, noise_mm, out_path, positive_float,
                              positive_int)
-
-MAX_CHANNELS = 8  # the TLC5628's outputs: a plan for more could never run on the board
+# the TLC5628's outputs: a plan for more could never run on the board
+from host.firmware_constants import MAX_CHANNELS, MCKIBBEN_MAX_DIGIT, SILICONE_MAX_DIGIT
 
 
 def _non_negative_int(text):
@@ -225,7 +225,8 @@ def _rig_options(p, with_out=True):
     p.add_argument("--settings", metavar="PATH", help="rig settings file (limits, channels, dwell, pressure "
                    "line); default: the built-in ones for --actuator")
     p.add_argument("--actuator", choices=["silicone", "mckibben"],
-                   help="module type for the defaults: limit 82 / 117 digits, dwell 5 / 2 s (default silicone)")
+                   help=f"module type for the defaults: limit {SILICONE_MAX_DIGIT} / "
+                   f"{MCKIBBEN_MAX_DIGIT} digits, dwell 5 / 2 s (default silicone)")
     p.add_argument("--channels", type=int_in_range(1, MAX_CHANNELS), metavar="N",
                    help=f"valve channels, 1..{MAX_CHANNELS} (the board's DAC outputs; default: "
                         "the settings', 3)")

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from host.firmware_constants import DEFAULT_SPACING_MM
+
 EXIT_BAD_INPUT = 2
 
 
@@ -252,7 +254,7 @@ def add_trajectory_shape_arguments(parser):
     parser.add_argument("--centre", type=finite_float, nargs=3, metavar=("X", "Y", "Z"))
     parser.add_argument("--radius", type=positive_float)
     parser.add_argument("--rotation-x", type=finite_float, default=0.0, metavar="DEG")
-    parser.add_argument("--spacing", type=positive_float, default=4.0, metavar="MM")
+    parser.add_argument("--spacing", type=positive_float, default=DEFAULT_SPACING_MM, metavar="MM")
 
 
 def trajectory_shape_from_args(command, shape, args):

@@ -13,6 +13,7 @@ from host.cli.common import (TRAJECTORY_SHAPES, CommandError, add_trajectory_sha
                              positive_noise_mm, random_seed, trajectory_shape_from_args,
                              write_columns)
 from host.data import INPUT_UNITS
+from host.firmware_constants import MAX_CANDIDATES, MAX_REFINE_ITERATIONS, SILICONE_MAX_DIGIT
 from host.learn.limits import MAX_CLUSTERS, MAX_ORDER
 
 MAX_SAMPLES = 1_000_000  # simulate: 24 MB of inputs and as much of tips; the thesis took 8000
@@ -287,8 +288,9 @@ def add_inverse_arguments(p, training):
     """The inverse's options (issue: candidates, refinement, quantisation-aware digits): saved
     in the model by train, overriding the model's for ik."""
     saved = " (saved in the model)" if training else " (default: the model's)"
-    p.add_argument("--candidates", type=int_in_range(1, 8), default=1 if training else None,
-                   metavar="C", help="clusters tried per target from the tree's leaf, each scored "
+    p.add_argument("--candidates", type=int_in_range(1, MAX_CANDIDATES),
+                   default=1 if training else None, metavar="C",
+                   help="clusters tried per target from the tree's leaf, each scored "
                    "by the forward model" + saved)
     flag = {"action": "store_true"} if training else {"action": argparse.BooleanOptionalAction,
                                                       "default": None}
@@ -297,7 +299,8 @@ def add_inverse_arguments(p, training):
     p.add_argument("--quantize", help="integer inputs: the best of the 2^N floor/ceiling "
                    "neighbours under the forward model instead of rounding" + saved, **flag)
     if training:
-        p.add_argument("--refine-iterations", type=int_in_range(0, 32), default=2, metavar="K",
+        p.add_argument("--refine-iterations", type=int_in_range(0, MAX_REFINE_ITERATIONS),
+                       default=2, metavar="K",
                        help="Levenberg-Marquardt iterations the board runs per candidate on "
                             "its refinement polynomial of order 2 or 3, each started at the "
                             "candidate's order-1 inverse or, where that leaves the cluster's "
@@ -376,9 +379,10 @@ def register(sub):
     add_inverse_arguments(p, training=False)
     p.add_argument("--board", action="store_true", help="the digits the board will answer: the "
                    "model's board image with the board's own numerics (see host export-model)")
-    p.add_argument("--max-digit", type=int_in_range(0, 255), nargs="+", default=[82], metavar="D",
+    p.add_argument("--max-digit", type=int_in_range(0, 255), nargs="+",
+                   default=[SILICONE_MAX_DIGIT], metavar="D",
                    help="with --board: the board's limit per channel, one value for all "
-                        "(default 82, the silicone module)")
+                        f"(default {SILICONE_MAX_DIGIT}, the silicone module)")
     p.add_argument("--input-units", choices=INPUT_UNITS,
                    help="the model's input unit, overriding the one its file records")
     p.add_argument("--out", required=True, metavar="PATH")

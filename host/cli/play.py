@@ -11,8 +11,7 @@ from host.cli.board import (add_rig_arguments, add_simulated_rig_arguments, boar
 from host.cli.bringup import board_command
 from host.cli.common import (TRAJECTORY_SHAPES, CommandError, add_trajectory_shape_arguments,
                              outside_threshold_mm, positive_int, trajectory_shape_from_args)
-
-DEFAULT_DWELL_MS = 5000
+from host.firmware_constants import DEFAULT_DWELL_MS  # the board's, when a load gives none
 
 
 def trajectory_from_args(args, command="host play"):
@@ -96,11 +95,16 @@ def open_play_tracker(args, rig, command="host play"):
     return tracker
 
 
-def _check_against_board(args, info):
+def _check_against_board(args, trajectory, info):
     """What only the board's Info can refuse, before anything moves or is written."""
     if args.dwell_ms > info.max_dwell_ms:
         raise CommandError(f"--dwell-ms {args.dwell_ms}: above the board's maximum dwell "
                            f"(Info.max_dwell_ms {info.max_dwell_ms} ms)")
+    listed = len(trajectory.targets) if trajectory.shape == "waypoints" else 0
+    if "standalone" in modes_of(args) and listed > info.waypoint_capacity:
+        raise CommandError(f"{args.trajectory}: {listed} waypoints; the board holds at most "
+                           f"{info.waypoint_capacity} (Info.waypoint_capacity; play it --mode "
+                           "streamed, or split it)")
 
 
 def _detach(args, client, trajectory, image, info):
@@ -144,9 +148,6 @@ def cmd_play(args):
         raise CommandError("--mode streamed needs --model MODEL: the host solves every target with it")
     if args.dry_run and args.model is None:
         raise CommandError("--dry-run needs --model MODEL to predict with")
-    if trajectory.shape == "waypoints" and "standalone" in modes_of(args) and len(trajectory.targets) > 256:
-        raise CommandError(f"{args.trajectory}: {len(trajectory.targets)} waypoints; the board holds "
-                           "at most 256 (play it --mode streamed, or split it)")
     if args.out is not None:
         check_run_folder(args.out)
     estimator = image = None
@@ -157,7 +158,7 @@ def cmd_play(args):
     with open_rig(args, heartbeat=not args.detach) as (client, rig):
         info = client.info()
         limits = list(info.max_digit)
-        _check_against_board(args, info)
+        _check_against_board(args, trajectory, info)
         if args.dry_run:
             dry_run(args, trajectory, estimator, image, metadata, limits, new_run_folder(args.out))
             return

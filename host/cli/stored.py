@@ -23,10 +23,10 @@ from host.cli.board import add_rig_arguments, open_rig
 from host.cli.bringup import board_command, boot_trajectory_record, boot_trajectory_text
 from host.cli.common import (TRAJECTORY_FLAGS, CommandError, add_trajectory_shape_arguments,
                              non_negative_float, positive_int)
+from host.firmware_constants import DEFAULT_DWELL_MS, MAX_REST_MS
 
 ACTIONS = ("show", "clear", "store")
-DEFAULT_DWELL_MS = 5000
-MAX_REST_S = 3600.0              # Info.max_dwell_ms, in seconds: the board's rest bound
+MAX_REST_S = MAX_REST_MS / 1000.0  # the board's rest bound, in seconds
 TELEMETRY_MARGIN_S = 30.0        # real seconds a stored playback may be late beyond its rest
 
 
@@ -108,6 +108,18 @@ def check_storable(info, what, *, points=None, channels=None, replace=False, vir
                            "give --replace to overwrite it")
 
 
+def check_play_settings(info, what, *, dwell_ms, loops, rest_ms):
+    """CommandError (one line, naming `what`) when the board of `info` would refuse these
+    playback settings: a dwell or a rest above Info.max_dwell_ms, more passes than Info.max_loops.
+    Checks Info only: nothing moves."""
+    for name, value, bound, field in (("dwell", dwell_ms, info.max_dwell_ms, "max_dwell_ms"),
+                                      ("rest", rest_ms, info.max_dwell_ms, "max_dwell_ms"),
+                                      ("loops", loops, info.max_loops, "max_loops")):
+        if value > bound:
+            raise CommandError(f"{what}: {name} {value}{'' if name == 'loops' else ' ms'}; the "
+                               f"board takes at most {bound} (Info.{field})")
+
+
 def store_learned(client, learned, *, boot=False, replace=False, name=None):
     """Load a LearnedTrajectory on the board as a digit trajectory and store it with what the
     learning recorded (after check_storable; the board must not be playing). Returns the Info
@@ -177,6 +189,7 @@ def _store(args):
             listed = trajectory.shape == "waypoints"
             check_storable(info, args.trajectory, points=len(trajectory.targets) if listed else None,
                            replace=args.replace, virtual=args.virtual)
+            check_play_settings(info, args.trajectory, dwell_ms=dwell, loops=loops, rest_ms=rest_ms)
             stop_playback(client, status)
             if listed:
                 client.load_trajectory("waypoints", waypoints=trajectory.targets, dwell_ms=dwell,

@@ -45,6 +45,8 @@ from sklearn.base import BaseEstimator
 from sklearn.utils import check_random_state
 from sklearn.utils.validation import check_array, check_is_fitted, validate_data
 
+from host.firmware_constants import MAX_REFINE_ITERATIONS  # the board's bound
+
 from .basis import InputScaling, MonomialBasis, n_terms
 from .clustering import ClusteringError, KMeansDraws, nearest_centroid
 from .limits import MAX_CLUSTERS, MAX_INPUTS, MAX_ORDER, MAX_POINTS
@@ -55,7 +57,6 @@ from .tree import CANDIDATE_SLOTS, FlatTree, fit_tree
 SELECTIONS = ("tree", "min")
 QUANTIZE_MAX_VARIED = 8  # 2^8 = 256 floor/ceiling combinations at most per target
 MAX_QUANTIZE_COMBINATIONS = 1 << QUANTIZE_MAX_VARIED
-MAX_REFINE_ITERATIONS = 32  # the board's bound (rig::kMaxRefineIterations)
 OUTPUT_CLAMPS = ("bounds", "extrapolation")
 IK_SOLVERS = ("batched", "slsqp")
 

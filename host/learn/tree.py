@@ -25,10 +25,11 @@ import numpy as np
 from scipy.spatial import cKDTree
 from sklearn.tree import DecisionTreeClassifier
 
+from host.firmware_constants import MAX_CANDIDATES as CANDIDATE_SLOTS  # per leaf, on the board
+
 from .serial import FormatError, StoredPart, stored
 
 HOLD_OUT_EVERY = 5
-CANDIDATE_SLOTS = 8  # the most candidate clusters per leaf the board tries (kMaxCandidates)
 MAX_CANDIDATE_ALPHAS = 40
 
 

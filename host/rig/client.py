@@ -22,21 +22,21 @@ from typing import Callable, Iterable, Sequence
 import serial
 from google.protobuf.message import DecodeError
 
+from host.firmware_constants import FLASH_PAGE_SIZE, MAX_CHANNELS, MODEL_ID_SIZE, STORED_NAME_SIZE
+from host.firmware_constants import PROTOCOL_VERSION  # revision 2 added the link-timeout lease
 from host.rig import rig_pb2
 from host.rig.errors import RigError, RigFrameError, RigLinkError, RigPortBusy, RigTimeoutError
 from host.rig.framing import DELIMITER, MAX_PAYLOAD, FramingError, FrameDecoder, encode_frame
 
-# The protocol this client speaks (firmware/lib/rig_core/include/rig/config.hpp kProtocolVersion;
-# a test compares the two). Revision 2 added the link-timeout lease.
-PROTOCOL_VERSION = 2
 # Opening the Due's programming port at 1200 baud erases the flash; the client never does.
 FORBIDDEN_BAUDRATE = 1200
 DEFAULT_BAUDRATE = 115200
-MAX_CHANNELS = 8          # rig.options: SetDigits.digits max_count
 WAYPOINTS_PER_CHUNK = 16  # rig.options: LoadTrajectory.waypoints max_count
 DIGIT_POINTS_PER_CHUNK = 12  # rig.options: LoadDigitPoints.points max_count
-STORED_NAME_MAX = 15      # rig.options: StoreTrajectory.name max_size 16 (with its NUL)
-MODEL_CHUNK = 256         # rig.options: ModelChunk.data max_size (one flash page)
+# The firmware asserts that rig.options' bounds are its MAX_CHANNELS digits per list, names of
+# STORED_NAME_SIZE bytes with their NUL and model chunks of one flash page.
+STORED_NAME_MAX = STORED_NAME_SIZE - 1
+MODEL_CHUNK = FLASH_PAGE_SIZE
 TELEMETRY_QUEUE_LENGTH = 4096
 FRAME_ERRORS_KEPT = 256
 LINK_PROBLEMS_KEPT = 16
@@ -146,8 +146,8 @@ def _learning(learned) -> rig_pb2.Learning:
             model_id = bytes.fromhex(model_id)
         except ValueError:
             raise ValueError(f"learned model_id must be 32 hex digits, got {model_id!r}") from None
-    if len(model_id) not in (0, 16):
-        raise ValueError(f"learned model_id must be 16 bytes, got {len(model_id)}")
+    if len(model_id) not in (0, MODEL_ID_SIZE):
+        raise ValueError(f"learned model_id must be {MODEL_ID_SIZE} bytes, got {len(model_id)}")
     passes = _whole("learned passes", learned.get("passes", 0), UINT32_MAX)
     kept = _whole("learned kept_pass", learned.get("kept_pass", 0), max(passes, 0))
     if passes and kept < 1:
@@ -519,8 +519,8 @@ class RigClient:
         """
         image = bytes(image)
         model_id = bytes(model_id)
-        if len(model_id) != 16:
-            raise ValueError(f"model_id must be 16 bytes, got {len(model_id)}")
+        if len(model_id) != MODEL_ID_SIZE:
+            raise ValueError(f"model_id must be {MODEL_ID_SIZE} bytes, got {len(model_id)}")
         self._call("model_begin", rig_pb2.ModelBegin(
             length=len(image), crc32=zlib.crc32(image), model_id=model_id, persist=bool(persist)))
         for offset in range(0, len(image), MODEL_CHUNK):

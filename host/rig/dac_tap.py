@@ -10,7 +10,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
-DAC_CHANNELS = 8
+from host.firmware_constants import DAC_OUTPUTS as DAC_CHANNELS
 
 
 @dataclass(frozen=True)

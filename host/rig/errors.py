@@ -3,6 +3,7 @@ model check the board can fail an upload on."""
 
 from __future__ import annotations
 
+from host.firmware_constants import MAX_CHANNELS, MAX_MODEL_CLUSTERS
 from host.rig import rig_pb2
 
 # One sentence per rig.ErrorCode (proto/rig.proto); tests check that none is missing.
@@ -43,8 +44,8 @@ MODEL_CHECK_MEANINGS = {
     rig_pb2.MODEL_CHECK_INCOMPLETE: (
         "the commit came before every byte arrived, or no upload was begun"),
     rig_pb2.MODEL_CHECK_CHANNELS: (
-        "the model's channel count is 0, above 8, or not the board's channel count"),
-    rig_pb2.MODEL_CHECK_CLUSTERS: "the model's cluster count is 0 or above 255",
+        f"the model's channel count is 0, above {MAX_CHANNELS}, or not the board's channel count"),
+    rig_pb2.MODEL_CHECK_CLUSTERS: f"the model's cluster count is 0 or above {MAX_MODEL_CLUSTERS}",
     rig_pb2.MODEL_CHECK_TREE: (
         "the classification tree is malformed (node counts, a feature, a child index or a "
         "leaf class)"),

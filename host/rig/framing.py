@@ -8,12 +8,11 @@ sides are checked against.
 
 from __future__ import annotations
 
+from host.firmware_constants import CRC_SIZE, MAX_PAYLOAD
+from host.firmware_constants import MAX_DECODED_FRAME as MAX_DECODED
+from host.firmware_constants import MAX_ENCODED_FRAME as MAX_ENCODED  # COBS: a byte per started 254
+
 DELIMITER = 0x00
-MAX_PAYLOAD = 384
-CRC_SIZE = 2
-MAX_DECODED = MAX_PAYLOAD + CRC_SIZE
-# COBS adds one code byte per started run of 254 bytes.
-MAX_ENCODED = MAX_DECODED + (MAX_DECODED + 253) // 254
 
 
 class FramingError(ValueError):

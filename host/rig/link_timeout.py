@@ -9,8 +9,10 @@ itself at the first link loss, so a host that dies cannot leave it raised for th
 import math
 import time
 
+from host.firmware_constants import MAX_LINK_TIMEOUT_MS, MIN_LINK_TIMEOUT_MS
+
 # What the board's set_limits accepts (board ms; proto/README.md).
-LINK_TIMEOUT_RANGE_MS = (50, 600000)
+LINK_TIMEOUT_RANGE_MS = (MIN_LINK_TIMEOUT_MS, MAX_LINK_TIMEOUT_MS)
 # Below this much real time a busy host (a garbage collection, the other processes on two
 # cores) can miss the timeout, and the board vents in the middle of a measurement.
 MIN_REAL_LINK_TIMEOUT_S = 0.25

@@ -26,20 +26,10 @@ using Gain = Eigen::Matrix<float, Dynamic, 3, Eigen::RowMajor, kMaxChannels, 3>;
 using AnchorGain = Eigen::Matrix<int16_t, Dynamic, 3, Eigen::RowMajor, kMaxChannels, 3>;
 using MaskN = Eigen::Matrix<bool, Dynamic, 1, Eigen::ColMajor, kMaxChannels, 1>;
 
-constexpr float kInitialDamping = 1e-3f;
-constexpr float kDampingDown = 0.1f;
-constexpr float kDampingUp = 10.0f;
-constexpr float kMaxDamping = 1e8f;
-constexpr float kDiagonalFloor = 1e-6f;   // keeps the damped system positive definite
-// Refinement ends after an accepted step that gained less than this part of the squared
-// error, or once the error is below 0.01 mm: a digit moves the tip by over a millimetre, so
-// polishing further changes no digit.
-constexpr float kRelativeTolerance = 1e-3f;
-constexpr float kSmallCost = 1e-4f;  // mm^2
 constexpr float kMonomialOne = float(int32_t{1} << kMonomialShift);  // 1.0 in Q28, exactly
 
 // NaN (a polynomial overflowing on a far target) sorts last, so every comparison is total.
-float orderable(float cost) { return cost <= 3.4e38f ? cost : INFINITY; }
+float orderable(float cost) { return cost <= kMaxOrderableCost ? cost : INFINITY; }
 
 // Clamps to [lo, hi]; a NaN lands on lo, so the result is always inside the box.
 float clamp_box(float value, float lo, float hi) {

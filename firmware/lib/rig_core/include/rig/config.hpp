@@ -1,5 +1,8 @@
 // Every bound of the firmware core in one place: frame sizes, channel counts, capacities,
 // defaults. All buffers in the core are sized from these constants; nothing is allocated.
+// The host's copy (host/firmware_constants.py, with model_image.hpp's and model.hpp's) is
+// generated from this file by scripts/firmware-constants: a test fails while it is stale, and
+// checks every value against the compiler's.
 #pragma once
 
 #include <cstddef>
@@ -27,7 +30,12 @@ constexpr size_t kDeferredTelemetrySize = 512;  // telemetry one request may cau
 constexpr int kMaxFramesPerPoll = 4;     // bounded work per loop pass
 
 // Safety.
-constexpr uint8_t kDefaultMaxDigit = 82;          // silicone module; 117 for the McKibben module
+// The thesis' two modules (section 4.2.2): 15 % below the limit pressure of the silicone
+// module, 117 for the McKibben module after it ruptured. The board starts at the silicone one;
+// the host's module presets (host set-limits, the rig settings) are these.
+constexpr uint8_t kSiliconeMaxDigit = 82;
+constexpr uint8_t kMckibbenMaxDigit = 117;
+constexpr uint8_t kDefaultMaxDigit = kSiliconeMaxDigit;
 constexpr uint32_t kDefaultLinkTimeoutMs = 2000;
 constexpr uint32_t kMinLinkTimeoutMs = 50;
 constexpr uint32_t kMaxLinkTimeoutMs = 600000;

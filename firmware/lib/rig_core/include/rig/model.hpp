@@ -43,6 +43,22 @@ inline int32_t float_order_key(float value) {
   return (magnitude ^ negative) - negative;  // sign-magnitude to two's complement
 }
 
+// The refinement's numerics, which the host's float32 reference (host.board_model.reference)
+// follows bit for bit: Levenberg-Marquardt damping, its updates and bounds.
+constexpr float kInitialDamping = 1e-3f;
+constexpr float kDampingDown = 0.1f;
+constexpr float kDampingUp = 10.0f;
+constexpr float kMaxDamping = 1e8f;
+constexpr float kDiagonalFloor = 1e-6f;  // keeps the damped system positive definite
+// Refinement ends after an accepted step that gained less than this part of the squared
+// error, or once the error is below 0.01 mm: a digit moves the tip by over a millimetre, so
+// polishing further changes no digit.
+constexpr float kRelativeTolerance = 1e-3f;
+constexpr float kSmallCost = 1e-4f;  // mm^2
+// A cost above this (NaN: a polynomial overflowing on a far target) counts as infinite, so
+// every comparison of costs is total.
+constexpr float kMaxOrderableCost = 3.4e38f;
+
 // Most polynomial terms the board evaluates (8 inputs, order 3) and derivative entries.
 constexpr uint16_t kMaxTerms = 165;
 constexpr uint16_t kMaxDerivativeEntries = kMaxTerms * kMaxRefineOrder;
