@@ -7,6 +7,7 @@
 // through the ModelUploader.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>
